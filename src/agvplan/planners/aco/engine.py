@@ -1,0 +1,720 @@
+"""The compiled ant colony engine shared by every colony variant (SPEC 2, 4, 5, 6).
+
+One numba kernel, :func:`run_colony`, runs a whole colony: ant construction with the transition
+rule of Eq. 2 (roulette) or the ACS pseudo-random-proportional rule, dead-end rollback (SPEC 6.3),
+the global pheromone update of Eqs. 3-4 with the dead-end and concave-obstacle rules, and the
+variant-specific extras (fitness deposit and elbow mutation of IACA, max-min bounds, elitist
+deposit and path shortcuts of ``iaca-adpa+``). Variants differ only in the option arrays and the
+per-iteration schedules built in Python (:mod:`agvplan.planners.aco.colony`); no Python object
+enters the loop. All randomness comes from the one ``numpy.random.Generator`` passed in.
+
+Pheromone lives on directed edges ``tau[cell * 8 + d]`` (``d`` indexes
+:data:`agvplan.grid.DIRECTIONS`); undirected deposits write both ``(i -> j)`` and ``(j -> i)``.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+__all__ = ["IOPT", "FOPT", "run_colony"]
+
+# Integer options (index into ``iopt``).
+I_ANTS = 0
+I_ITERATIONS = 1
+I_TRANSITION = 2  # 0 roulette (Eq. 2), 1 ACS pseudo-random-proportional
+I_ROLLBACK = 3  # 0 dead end fails the ant, 1 step back (SPEC 6.3)
+I_BUDGET = 4  # rollback pops per ant
+I_DEADLOCK = 5  # 0 none, 1 dead-end branch, 2 last edge
+I_DEPOSIT_QTY = 6  # 0 Q / L_k, 1 Q * F_k (IACA fitness)
+I_DEPOSIT_ANTS = 7  # 0 every arriving ant, 1 iteration-best, 2 best-so-far
+I_DIRECTED = 8
+I_ZETA_TRIGGER = 9  # 0 by iteration, 1 by stagnation
+I_MMAS = 10
+I_ELBOW = 11
+I_LOCAL_SEARCH = 12  # shortcut the iteration-best path before deposit
+I_NORMALIZE = 13  # IACA replication: normalise tau to [0, 1], best edges to 1
+I_SHORTCUT_ANTS = 14  # corner shortcuts on every arriving ant's own path
+N_IOPT = 15
+
+# Float options (index into ``fopt``).
+F_Q = 0
+F_TAU0 = 1
+F_FLOOR = 2
+F_PSI = 3
+F_ELITIST = 4
+F_MMAS_RATIO = 5
+F_P_MUTATION = 6
+F_W_L = 7
+F_W_B = 8
+F_W_E = 9
+F_TIME_LIMIT = 10
+N_FOPT = 11
+
+IOPT = {
+    "ants": I_ANTS, "iterations": I_ITERATIONS, "transition": I_TRANSITION,
+    "rollback": I_ROLLBACK, "budget": I_BUDGET, "deadlock": I_DEADLOCK,
+    "deposit_qty": I_DEPOSIT_QTY, "deposit_ants": I_DEPOSIT_ANTS, "directed": I_DIRECTED,
+    "zeta_trigger": I_ZETA_TRIGGER, "mmas": I_MMAS, "elbow": I_ELBOW,
+    "local_search": I_LOCAL_SEARCH, "normalize": I_NORMALIZE, "shortcut_ants": I_SHORTCUT_ANTS,
+}
+FOPT = {
+    "Q": F_Q, "tau0": F_TAU0, "floor": F_FLOOR, "psi": F_PSI, "elitist": F_ELITIST,
+    "mmas_ratio": F_MMAS_RATIO, "p_mutation": F_P_MUTATION, "w_L": F_W_L, "w_B": F_W_B,
+    "w_E": F_W_E, "time_limit": F_TIME_LIMIT,
+}
+
+_SQRT2 = np.sqrt(2.0)
+
+
+# ---------------------------------------------------------------------------------- path helpers
+@nb.njit(cache=True, inline="always")
+def _dir_between(a, b, width):
+    """Direction index of the king move a -> b (flat cells), -1 if not adjacent."""
+    dx = b % width - a % width
+    dy = b // width - a // width
+    if dx == 1 and dy == 0:
+        return 0
+    if dx == 1 and dy == -1:
+        return 1
+    if dx == 0 and dy == -1:
+        return 2
+    if dx == -1 and dy == -1:
+        return 3
+    if dx == -1 and dy == 0:
+        return 4
+    if dx == -1 and dy == 1:
+        return 5
+    if dx == 0 and dy == 1:
+        return 6
+    if dx == 1 and dy == 1:
+        return 7
+    return -1
+
+
+@nb.njit(cache=True)
+def path_stats(path, n, width, costs):  # pragma: no cover - compiled
+    """Length and number of inflection points of ``path[:n]``."""
+    length = 0.0
+    turns = 0
+    prev = -1
+    for k in range(n - 1):
+        d = _dir_between(path[k], path[k + 1], width)
+        length += costs[d]
+        if prev >= 0 and d != prev:
+            turns += 1
+        prev = d
+    return length, turns
+
+
+@nb.njit(cache=True)
+def _near_count(path, n, near_free):  # pragma: no cover - compiled
+    """E_k of the IACA fitness: path cells with no obstacle among their 8 neighbours."""
+    e = 0
+    for k in range(n):
+        if near_free[path[k]]:
+            e += 1
+    return e
+
+
+@nb.njit(cache=True)
+def _remove_loops(path, n, pos):  # pragma: no cover - compiled
+    """Cut every loop of ``path[:n]`` in place (keep the first visit, jump past the last).
+
+    ``pos`` must be all -1 on entry and is left so."""
+    orig = path[:n].copy()
+    for k in range(n):
+        pos[orig[k]] = k
+    out = 0
+    k = 0
+    while k < n:
+        c = orig[k]
+        path[out] = c
+        out += 1
+        k = pos[c] + 1
+    for k in range(n):
+        pos[orig[k]] = -1
+    return out
+
+
+@nb.njit(cache=True)
+def _shortcut_corners(path, n, nbr, width, pos):  # pragma: no cover - compiled
+    """Greedy corner shortcuts on the ant's own path: from each node jump to the farthest later
+    node that is a legal king move away. Strictly shortens any detour; returns the new length."""
+    buf = path[:n].copy()
+    for k in range(n):
+        pos[buf[k]] = k
+    out = 0
+    k = 0
+    while k < n - 1:
+        c = buf[k]
+        path[out] = c
+        out += 1
+        best = k + 1
+        for d in range(8):
+            v = nbr[c, d]
+            if v >= 0:
+                p = pos[v]
+                if p > best:
+                    best = p
+        k = best
+    path[out] = buf[n - 1]
+    out += 1
+    for k in range(n):
+        pos[buf[k]] = -1
+    return out
+
+
+@nb.njit(cache=True)
+def _segment_ok(a, d, count, nbr):  # pragma: no cover - compiled
+    c = a
+    for _ in range(count):
+        c = nbr[c, d]
+        if c < 0:
+            return -1
+    return c
+
+
+@nb.njit(cache=True)
+def _connection(a, b, width, eight, first):  # pragma: no cover - compiled
+    """Two-segment connection from a to b: (d1, n1, d2, n2). ``first`` 0 puts the diagonal (or,
+    4-connected, the horizontal) segment first, 1 the other one."""
+    dx = b % width - a % width
+    dy = b // width - a // width
+    sx = 1 if dx > 0 else (-1 if dx < 0 else 0)
+    sy = 1 if dy > 0 else (-1 if dy < 0 else 0)
+    ax, ay = abs(dx), abs(dy)
+    if eight:
+        nd = min(ax, ay)
+        ns = max(ax, ay) - nd
+        ddiag = _dir_of(sx, sy)
+        if ax >= ay:
+            dstr = _dir_of(sx, 0)
+        else:
+            dstr = _dir_of(0, sy)
+        if first == 0:
+            return ddiag, nd, dstr, ns
+        return dstr, ns, ddiag, nd
+    dh = _dir_of(sx, 0)
+    dv = _dir_of(0, sy)
+    if first == 0:
+        return dh, ax, dv, ay
+    return dv, ay, dh, ax
+
+
+@nb.njit(cache=True, inline="always")
+def _dir_of(sx, sy):
+    if sx == 0 and sy == 0:
+        return 0
+    if sy == 0:
+        return 0 if sx > 0 else 4
+    if sx == 0:
+        return 6 if sy > 0 else 2
+    if sx > 0:
+        return 7 if sy > 0 else 1
+    return 5 if sy > 0 else 3
+
+
+@nb.njit(cache=True)
+def _taut_pass(path, n, nbr, width, costs, eight, pos):  # pragma: no cover - compiled
+    """One pass of two-segment shortcuts over ``path[:n]``: from each node, replace the sub-path
+    to the farthest later node by a straight-then-diagonal (or diagonal-then-straight) connection
+    when that connection is legal and strictly shorter. Geometric smoothing of the ant's own path, not a search. Returns (new n, improved)."""
+    prefix = np.empty(n, np.float64)
+    prefix[0] = 0.0
+    for k in range(n - 1):
+        prefix[k + 1] = prefix[k] + costs[_dir_between(path[k], path[k + 1], width)]
+    out = np.empty(4 * n + 8, np.int64)
+    m = 0
+    i = 0
+    improved = False
+    while i < n - 1:
+        out[m] = path[i]
+        m += 1
+        found = -1
+        fd1 = 0
+        fn1 = 0
+        fd2 = 0
+        fn2 = 0
+        for j in range(n - 1, i + 1, -1):
+            sub = prefix[j] - prefix[i]
+            for first in range(2):
+                d1, n1, d2, n2 = _connection(path[i], path[j], width, eight, first)
+                cost = n1 * costs[d1] + n2 * costs[d2]
+                if cost < sub - 1e-9:
+                    mid = _segment_ok(path[i], d1, n1, nbr)
+                    if mid >= 0 and _segment_ok(mid, d2, n2, nbr) == path[j]:
+                        found = j
+                        fd1, fn1, fd2, fn2 = d1, n1, d2, n2
+                        break
+            if found >= 0:
+                break
+        if found < 0:
+            i += 1
+            continue
+        c = path[i]
+        for _ in range(fn1):
+            c = nbr[c, fd1]
+            out[m] = c
+            m += 1
+        for _ in range(fn2):
+            c = nbr[c, fd2]
+            out[m] = c
+            m += 1
+        m -= 1  # path[found] is written again at the top of the loop
+        i = found
+        improved = True
+    out[m] = path[n - 1]
+    m += 1
+    if m > path.shape[0]:
+        m = n  # cannot happen for a strictly shorter path; keep the old one to be safe
+        return m, False
+    for k in range(m):
+        path[k] = out[k]
+    m = _remove_loops(path, m, pos)
+    return m, improved
+
+
+@nb.njit(cache=True)
+def _local_search(path, n, nbr, width, costs, eight, pos):  # pragma: no cover - compiled
+    n = _shortcut_corners(path, n, nbr, width, pos)
+    for _ in range(4):
+        n, improved = _taut_pass(path, n, nbr, width, costs, eight, pos)
+        if not improved:
+            break
+    return n
+
+
+@nb.njit(cache=True)
+def _elbow_mutation(path, n, nbr, width, costs, rng, mark, stamp):  # pragma: no cover
+    """IACA elbow mutation (SPEC 5.6) of ``path[:n]`` in place; returns the new node count.
+
+    Picks a random triple of consecutive inflection points (P1, P2, P3) and moves P2 to
+    P1 + P3 - P2; accepted when the rebuilt path is legal and simple and has fewer turns
+    (its length is unchanged, so this is the fitness improvement)."""
+    # inflection point indices (start and goal count)
+    idx = np.empty(n, np.int64)
+    m = 0
+    idx[m] = 0
+    m += 1
+    for k in range(1, n - 1):
+        if _dir_between(path[k - 1], path[k], width) != _dir_between(path[k], path[k + 1], width):
+            idx[m] = k
+            m += 1
+    idx[m] = n - 1
+    m += 1
+    if m < 3:
+        return n
+    t = int(rng.random() * (m - 2))
+    i1, i2, i3 = idx[t], idx[t + 1], idx[t + 2]
+    d12 = _dir_between(path[i1], path[i1 + 1], width)
+    d23 = _dir_between(path[i2], path[i2 + 1], width)
+    n12 = i2 - i1
+    n23 = i3 - i2
+    # new corner path: from P1 go n23 steps along d23, then n12 steps along d12
+    new = np.empty(n, np.int64)
+    stamp += 1
+    for k in range(i1 + 1):
+        new[k] = path[k]
+        mark[path[k]] = stamp
+    for k in range(i3, n):
+        if mark[path[k]] == stamp:
+            return n
+        mark[path[k]] = stamp
+    c = path[i1]
+    w = i1 + 1
+    for _ in range(n23):
+        c = nbr[c, d23]
+        if c < 0:
+            return n
+        new[w] = c
+        w += 1
+    for _ in range(n12):
+        c = nbr[c, d12]
+        if c < 0:
+            return n
+        new[w] = c
+        w += 1
+    if c != path[i3]:
+        return n
+    for k in range(i1 + 1, i3):
+        if mark[new[k]] == stamp:
+            return n
+        mark[new[k]] = stamp
+    for k in range(i3 + 1, n):
+        new[k] = path[k]
+    _, old_turns = path_stats(path, n, width, costs)
+    _, new_turns = path_stats(new, n, width, costs)
+    if new_turns >= old_turns:
+        return n
+    for k in range(n):
+        path[k] = new[k]
+    return n
+
+
+# ---------------------------------------------------------------------------------- pheromone
+@nb.njit(cache=True, inline="always")
+def _add(delta, nbr, c, d, amount, directed):
+    delta[c * 8 + d] += amount
+    if not directed:
+        delta[nbr[c, d] * 8 + ((d + 4) & 7)] += amount
+
+
+@nb.njit(cache=True)
+def _deposit_path(delta, nbr, path, n, width, amount, directed):  # pragma: no cover - compiled
+    for k in range(n - 1):
+        d = _dir_between(path[k], path[k + 1], width)
+        _add(delta, nbr, path[k], d, amount, directed)
+
+
+@nb.njit(cache=True)
+def _flag_edge(flags, nbr, c, d, value, directed):  # pragma: no cover - compiled
+    flags[c * 8 + d] = value
+    if not directed:
+        flags[nbr[c, d] * 8 + ((d + 4) & 7)] = value
+
+
+# ---------------------------------------------------------------------------------- the kernel
+@nb.njit(cache=True)
+def run_colony(
+    nbr, costs, width, start, goal, eta, near_free,
+    alpha_s, beta_s, zeta_s, q0_s, zeta_stag, iopt, fopt, rng,
+):  # pragma: no cover - compiled
+    """Run a colony; see the module docstring.
+
+    Parameters
+    ----------
+    nbr : int32 (n, 8)
+        Move table of :meth:`GridMap.neighbor_table`.
+    costs : float64 (8,)
+        Step cost per direction.
+    width, start, goal : int
+        Map width and flat start/goal cells.
+    eta : float64 (n * 8,)
+        Heuristic value of every edge (any positive per-source scale).
+    near_free : bool (n,)
+        Cells with no obstacle in their 8-neighbourhood (the IACA E criterion).
+    alpha_s, beta_s, zeta_s, q0_s : float64 (iterations,)
+        Per-iteration alpha, beta (Eqs. 5-6), retention zeta (Eq. 7 or evaporation schedule)
+        and ACS q0.
+    zeta_stag : float64 (iterations + 1,)
+        Retention by number of iterations without improvement (stagnation trigger).
+    iopt, fopt : int64 / float64 arrays
+        Options, indices ``I_*`` / ``F_*`` of this module.
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    best_path : int64 array
+    best_len : float (inf if no ant ever arrived)
+    hist : float64 (4, iterations_run): iteration-best, best-so-far, mean, arrival rate
+    ant_steps : int
+    """
+    n_cells = nbr.shape[0]
+    n_edges = n_cells * 8
+    K = iopt[I_ANTS]
+    T = iopt[I_ITERATIONS]
+    acs = iopt[I_TRANSITION] == 1
+    rollback = iopt[I_ROLLBACK] == 1
+    budget = iopt[I_BUDGET]
+    deadlock = iopt[I_DEADLOCK]
+    dep_fit = iopt[I_DEPOSIT_QTY] == 1
+    dep_ants = iopt[I_DEPOSIT_ANTS]
+    directed = iopt[I_DIRECTED] == 1
+    stag_trigger = iopt[I_ZETA_TRIGGER] == 1
+    mmas = iopt[I_MMAS] == 1
+    elbow = iopt[I_ELBOW] == 1
+    local_search = iopt[I_LOCAL_SEARCH] == 1
+    normalize = iopt[I_NORMALIZE] == 1
+    shortcut_ants = iopt[I_SHORTCUT_ANTS] == 1
+    Q = fopt[F_Q]
+    floor = fopt[F_FLOOR]
+    psi = fopt[F_PSI]
+    elitist = fopt[F_ELITIST]
+    mmas_ratio = fopt[F_MMAS_RATIO]
+    p_mut = fopt[F_P_MUTATION]
+    wL = fopt[F_W_L]
+    wB = fopt[F_W_B]
+    wE = fopt[F_W_E]
+    time_limit = fopt[F_TIME_LIMIT]
+    eight = False
+    for c in range(n_cells):
+        if nbr[c, 1] >= 0 or nbr[c, 3] >= 0 or nbr[c, 5] >= 0 or nbr[c, 7] >= 0:
+            eight = True
+            break
+
+    tau = np.full(n_edges, fopt[F_TAU0])
+    delta = np.zeros(n_edges)
+    psi_cnt = np.zeros(n_edges, np.int32)
+    zero_flag = np.zeros(n_edges, np.bool_)
+    w = np.zeros(n_edges)
+    w_stamp = np.full(n_edges, -1, np.int64)
+    visited = np.zeros(n_cells, np.int64)
+    pos = np.full(n_cells, -1, np.int64)
+    mark = np.zeros(n_cells, np.int64)
+    mstamp = 0
+
+    cap = n_cells + 2
+    path = np.empty(cap, np.int64)
+    branch = np.empty(cap, np.int64)
+    ab_c = np.empty(budget + 1, np.int64)
+    ab_d = np.empty(budget + 1, np.int64)
+    ib_path = np.empty(cap, np.int64)
+    best_path = np.empty(cap, np.int64)
+    best_n = 0
+    best_len = np.inf
+    cand = np.empty(8, np.int64)
+    cand_w = np.empty(8, np.float64)
+
+    hist = np.full((4, T), np.nan)
+    ant_steps = 0
+    stagnation = 0
+    L_wst = 0.0
+    B_wst = 0.0
+    E_wst = 0.0
+    fit_norm = 1.0 - np.exp(-(wL + wB + wE))
+    ant_id = 0
+    t_start = 0.0
+    if time_limit > 0:
+        with nb.objmode(t_start="float64"):
+            t_start = _now()
+    iters_done = 0
+
+    for it in range(T):
+        alpha = alpha_s[it]
+        beta = beta_s[it]
+        if stag_trigger:
+            zeta = zeta_stag[min(stagnation, T)]
+        else:
+            zeta = zeta_s[it]
+        q0 = q0_s[it]
+        ib_len = np.inf
+        ib_n = 0
+        arrived = 0
+        sum_len = 0.0
+        for k in range(n_edges):
+            delta[k] = 0.0
+        touched_any = False
+
+        for _ant in range(K):
+            ant_id += 1
+            visited[start] = ant_id
+            path[0] = start
+            p = 0
+            L = 0.0
+            pops = 0
+            n_ab = 0
+            success = False
+            while True:
+                i = path[p]
+                if i == goal:
+                    success = True
+                    break
+                nc = 0
+                goal_dir = -1
+                for d in range(8):
+                    j = nbr[i, d]
+                    if j < 0 or visited[j] == ant_id:
+                        continue
+                    if j == goal:
+                        goal_dir = d
+                    cand[nc] = d
+                    nc += 1
+                if goal_dir >= 0:
+                    chosen = goal_dir
+                elif nc == 0:
+                    # dead end
+                    if (not rollback) or pops >= budget or p == 0:
+                        break  # deadlock
+                    prev = path[p - 1]
+                    dprev = _dir_between(prev, i, width)
+                    ab_c[n_ab] = prev
+                    ab_d[n_ab] = dprev
+                    n_ab += 1
+                    L -= costs[dprev]
+                    p -= 1
+                    pops += 1
+                    continue
+                else:
+                    total = 0.0
+                    for q in range(nc):
+                        e = i * 8 + cand[q]
+                        if w_stamp[e] != it:
+                            w_stamp[e] = it
+                            w[e] = tau[e] ** alpha * eta[e] ** beta
+                        cand_w[q] = w[e]
+                        total += w[e]
+                    chosen = cand[nc - 1]
+                    if acs and rng.random() <= q0:
+                        bw = -1.0
+                        nt = 0
+                        for q in range(nc):
+                            if cand_w[q] > bw:
+                                bw = cand_w[q]
+                                nt = 1
+                            elif cand_w[q] == bw:
+                                nt += 1
+                        pick = int(rng.random() * nt) if nt > 1 else 0
+                        for q in range(nc):
+                            if cand_w[q] == bw:
+                                if pick == 0:
+                                    chosen = cand[q]
+                                    break
+                                pick -= 1
+                    elif total > 0.0:
+                        r = rng.random() * total
+                        acc = 0.0
+                        for q in range(nc):
+                            acc += cand_w[q]
+                            if r < acc:
+                                chosen = cand[q]
+                                break
+                    else:
+                        chosen = cand[int(rng.random() * nc)]
+                branch[p] = nc
+                j = nbr[i, chosen]
+                visited[j] = ant_id
+                L += costs[chosen]
+                p += 1
+                path[p] = j
+                ant_steps += 1
+
+            if not success:
+                # deadlock (SPEC 6.3): zero the dead-end branch
+                if deadlock == 1:
+                    touched_any = True
+                    for q in range(n_ab):
+                        _flag_edge(zero_flag, nbr, ab_c[q], ab_d[q], True, directed)
+                    last_branch = 0
+                    for q in range(p - 1, -1, -1):
+                        if branch[q] >= 2:
+                            last_branch = q
+                            break
+                    for q in range(last_branch, p):
+                        dq = _dir_between(path[q], path[q + 1], width)
+                        _flag_edge(zero_flag, nbr, path[q], dq, True, directed)
+                elif deadlock == 2:
+                    touched_any = True
+                    if n_ab > 0:
+                        _flag_edge(zero_flag, nbr, ab_c[n_ab - 1], ab_d[n_ab - 1], True, directed)
+                    elif p > 0:
+                        dq = _dir_between(path[p - 1], path[p], width)
+                        _flag_edge(zero_flag, nbr, path[p - 1], dq, True, directed)
+                continue
+
+            n = p + 1
+            if shortcut_ants:
+                n = _shortcut_corners(path, n, nbr, width, pos)
+            if elbow and n >= 3 and rng.random() < p_mut:
+                mstamp += 1
+                n = _elbow_mutation(path, n, nbr, width, costs, rng, mark, mstamp)
+                mstamp += 1
+            L, B = path_stats(path, n, width, costs)
+            arrived += 1
+            sum_len += L
+            # concave obstacle escaped: gradual reduction of the abandoned edges
+            if n_ab > 0 and psi < 1.0:
+                touched_any = True
+                for q in range(n_ab):
+                    e = ab_c[q] * 8 + ab_d[q]
+                    psi_cnt[e] += 1
+                    if not directed:
+                        psi_cnt[nbr[ab_c[q], ab_d[q]] * 8 + ((ab_d[q] + 4) & 7)] += 1
+            if dep_ants == 0:
+                if dep_fit:
+                    E = _near_count(path, n, near_free)
+                    L_wst = max(L_wst, L)
+                    B_wst = max(B_wst, B)
+                    E_wst = max(E_wst, E)
+                    s = 0.0
+                    if L_wst > 0:
+                        s += wL * L / L_wst
+                    if B_wst > 0:
+                        s += wB * B / B_wst
+                    if E_wst > 0:
+                        s += wE * E / E_wst
+                    F = (np.exp(-s) - np.exp(-(wL + wB + wE))) / fit_norm if fit_norm > 0 else 1.0
+                    amount = Q * F
+                else:
+                    amount = Q / L
+                _deposit_path(delta, nbr, path, n, width, amount, directed)
+            if L < ib_len - 1e-12:
+                ib_len = L
+                ib_n = n
+                for q in range(n):
+                    ib_path[q] = path[q]
+
+        # ---------------------------------------------------------------- iteration bookkeeping
+        if ib_n > 0 and local_search:
+            ib_n = _local_search(ib_path, ib_n, nbr, width, costs, eight, pos)
+            ib_len, _ = path_stats(ib_path, ib_n, width, costs)
+        improved = False
+        if ib_n > 0 and ib_len < best_len - 1e-9:
+            best_len = ib_len
+            best_n = ib_n
+            for q in range(ib_n):
+                best_path[q] = ib_path[q]
+            improved = True
+        if improved:
+            stagnation = 0
+        else:
+            stagnation += 1
+        if dep_ants == 1 and ib_n > 0:
+            _deposit_path(delta, nbr, ib_path, ib_n, width, Q / ib_len, directed)
+        elif dep_ants == 2 and best_n > 0:
+            _deposit_path(delta, nbr, best_path, best_n, width, Q / best_len, directed)
+        if elitist > 0 and best_n > 0:
+            _deposit_path(delta, nbr, best_path, best_n, width, elitist * Q / best_len, directed)
+
+        # ---------------------------------------------------------------- pheromone update
+        tmax = np.inf
+        tmin = floor
+        if mmas and best_n > 0:
+            tmax = Q / (max(1.0 - zeta, 1e-3) * best_len)
+            tmin = max(tmax / mmas_ratio, floor)
+        for e in range(n_edges):
+            t = zeta * tau[e] + delta[e]
+            if touched_any:
+                if psi_cnt[e] > 0:
+                    t *= psi ** psi_cnt[e]
+                    psi_cnt[e] = 0
+                if zero_flag[e]:
+                    t = floor
+                    zero_flag[e] = False
+            if t < tmin:
+                t = tmin
+            elif t > tmax:
+                t = tmax
+            tau[e] = t
+        if normalize:
+            tm = 0.0
+            for e in range(n_edges):
+                if tau[e] > tm:
+                    tm = tau[e]
+            if tm > 0:
+                for e in range(n_edges):
+                    tau[e] = max(tau[e] / tm, floor)
+            for q in range(best_n - 1):
+                d = _dir_between(best_path[q], best_path[q + 1], width)
+                tau[best_path[q] * 8 + d] = 1.0
+                if not directed:
+                    tau[best_path[q + 1] * 8 + ((d + 4) & 7)] = 1.0
+
+        hist[0, it] = ib_len if ib_n > 0 else np.nan
+        hist[1, it] = best_len if best_n > 0 else np.nan
+        hist[2, it] = sum_len / arrived if arrived > 0 else np.nan
+        hist[3, it] = arrived / K
+        iters_done = it + 1
+        if time_limit > 0:
+            with nb.objmode(now="float64"):
+                now = _now()
+            if now - t_start > time_limit:
+                break
+
+    return best_path[:best_n].copy(), best_len, hist[:, :iters_done].copy(), ant_steps
+
+
+def _now() -> float:
+    import time
+
+    return time.perf_counter()

@@ -1,0 +1,124 @@
+"""Exact A* (octile heuristic, compiled with numba): the yardstick every planner is measured by.
+
+Under the same move model as the colony (see :class:`~agvplan.grid.GridMap`): 8-connected with
+costs 1 and sqrt(2) (octile heuristic) or 4-connected (Manhattan heuristic); both heuristics are
+consistent, so the first expansion of the goal is optimal.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numba as nb
+import numpy as np
+from pydantic import BaseModel, ConfigDict
+
+from agvplan.grid import DIR_COSTS, GridMap
+from agvplan.planners._heap import heap_pop, heap_push
+from agvplan.planners.base import Planner, register
+from agvplan.result import PlanResult, Status
+
+__all__ = ["AStar", "astar", "shortest_length"]
+
+_SQRT2_M1 = math.sqrt(2.0) - 1.0
+
+
+@nb.njit(cache=True)
+def _astar_kernel(nbr, costs, width, start, goal, eight):  # pragma: no cover - compiled
+    n = nbr.shape[0]
+    g = np.full(n, np.inf)
+    parent = np.full(n, -1, np.int64)
+    closed = np.zeros(n, np.bool_)
+    keys = np.empty(1024, np.float64)
+    items = np.empty(1024, np.int64)
+    size = np.zeros(1, np.int64)
+    gx, gy = goal % width, goal // width
+    g[start] = 0.0
+    keys, items = heap_push(keys, items, size, 0.0, start)
+    while size[0] > 0:
+        _, u = heap_pop(keys, items, size)
+        if closed[u]:
+            continue
+        closed[u] = True
+        if u == goal:
+            break
+        gu = g[u]
+        for d in range(8):
+            v = nbr[u, d]
+            if v < 0 or closed[v]:
+                continue
+            ng = gu + costs[d]
+            if ng < g[v] - 1e-12:
+                g[v] = ng
+                parent[v] = u
+                dx = abs(v % width - gx)
+                dy = abs(v // width - gy)
+                if eight:
+                    h = max(dx, dy) + 0.41421356237309515 * min(dx, dy)
+                else:
+                    h = float(dx + dy)
+                # tie-break towards deeper nodes: subtract a tiny multiple of g
+                keys, items = heap_push(keys, items, size, ng + h - 1e-9 * ng, v)
+    if not closed[goal]:
+        return np.inf, np.empty(0, np.int64)
+    count = 1
+    c = goal
+    while c != start:
+        c = parent[c]
+        count += 1
+    path = np.empty(count, np.int64)
+    c = goal
+    for i in range(count - 1, -1, -1):
+        path[i] = c
+        c = parent[c]
+    return g[goal], path
+
+
+def astar(grid: GridMap, start: tuple[int, int], goal: tuple[int, int]):
+    """Optimal path from ``start`` to ``goal``.
+
+    Returns
+    -------
+    path : list of (x, y) or None
+        ``None`` when the goal is unreachable.
+    length : float
+        Optimal length (``inf`` when unreachable).
+    """
+    s, t = grid.index(*start), grid.index(*goal)
+    length, cells = _astar_kernel(
+        grid.neighbor_table(), DIR_COSTS, grid.width, s, t, grid.connectivity == 8
+    )
+    if not np.isfinite(length):
+        return None, math.inf
+    return [grid.cell(int(c)) for c in cells], float(length)
+
+
+def shortest_length(grid: GridMap, start: tuple[int, int], goal: tuple[int, int]) -> float:
+    """Optimal path length (``inf`` when unreachable)."""
+    return astar(grid, start, goal)[1]
+
+
+class AStarParams(BaseModel):
+    """A* has no parameters."""
+
+    model_config = ConfigDict(extra="forbid")
+
+
+@register
+class AStar(Planner):
+    """Exact A* with the octile (8-connected) or Manhattan (4-connected) heuristic."""
+
+    name = "astar"
+    Params = AStarParams
+
+    def _solve(self, grid, start, goal, rng, result: PlanResult) -> PlanResult:
+        t0 = time.perf_counter()
+        path, length = astar(grid, start, goal)
+        result.runtime_s = time.perf_counter() - t0
+        if path is None:
+            result.status = Status.NO_PATH
+            return result
+        result.status = Status.SOLVED
+        result.path = path
+        return result
