@@ -46,7 +46,8 @@ class ADPAParams(ColonyParams):
         None, ge=0, description="rollback steps per ant (default: the map's side length N)"
     )
     deadlock_scope: Literal["branch", "last_edge", "none"] = Field(
-        "branch", description="pheromone zeroed on deadlock: the dead-end branch, its last edge, none"
+        "branch",
+        description="pheromone zeroed on deadlock: the dead-end branch, its last edge, none",
     )
     psi: float = Field(
         0.5, ge=0, le=1, description="factor on abandoned edges of ants that escaped a dead end"

@@ -12,7 +12,7 @@ from typing import Literal
 
 from pydantic import Field
 
-from agvplan.planners.aco.adpa import ADPAParams, IACAADPA
+from agvplan.planners.aco.adpa import IACAADPA, ADPAParams
 from agvplan.planners.base import register
 
 __all__ = ["IACAADPAPlus", "ADPAPlusParams"]

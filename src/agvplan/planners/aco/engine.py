@@ -219,7 +219,8 @@ def _dir_of(sx, sy):
 def _taut_pass(path, n, nbr, width, costs, eight, pos):  # pragma: no cover - compiled
     """One pass of two-segment shortcuts over ``path[:n]``: from each node, replace the sub-path
     to the farthest later node by a straight-then-diagonal (or diagonal-then-straight) connection
-    when that connection is legal and strictly shorter. Geometric smoothing of the ant's own path, not a search. Returns (new n, improved)."""
+    when that connection is legal and strictly shorter. Geometric smoothing of the
+    ant's own path, not a search. Returns (new n, improved)."""
     prefix = np.empty(n, np.float64)
     prefix[0] = 0.0
     for k in range(n - 1):
@@ -353,25 +354,38 @@ def _elbow_mutation(path, n, nbr, width, costs, rng, mark, stamp):  # pragma: no
 
 
 # ---------------------------------------------------------------------------------- pheromone
+@nb.njit(cache=True)
+def _fill_dirs(path, n, width, pdir):  # pragma: no cover - compiled
+    """``pdir[k]`` = direction of the move ``path[k-1] -> path[k]`` (k >= 1)."""
+    for k in range(1, n):
+        pdir[k] = _dir_between(path[k - 1], path[k], width)
+
+
+@nb.njit(cache=True)
+def _deposit(delta, nbr, path, pdir, n, amount, directed):  # pragma: no cover - compiled
+    """Add ``amount`` to every edge of ``path[:n]`` (and the reverse edges unless directed)."""
+    for k in range(1, n):
+        c = path[k - 1]
+        d = pdir[k]
+        delta[c * 8 + d] += amount
+        if not directed:
+            delta[path[k] * 8 + ((d + 4) & 7)] += amount
+
+
 @nb.njit(cache=True, inline="always")
-def _add(delta, nbr, c, d, amount, directed):
-    delta[c * 8 + d] += amount
+def _flag_edge(flags, nbr, c, d, directed):
+    flags[c * 8 + d] = True
     if not directed:
-        delta[nbr[c, d] * 8 + ((d + 4) & 7)] += amount
+        flags[nbr[c, d] * 8 + ((d + 4) & 7)] = True
 
 
 @nb.njit(cache=True)
-def _deposit_path(delta, nbr, path, n, width, amount, directed):  # pragma: no cover - compiled
-    for k in range(n - 1):
-        d = _dir_between(path[k], path[k + 1], width)
-        _add(delta, nbr, path[k], d, amount, directed)
-
-
-@nb.njit(cache=True)
-def _flag_edge(flags, nbr, c, d, value, directed):  # pragma: no cover - compiled
-    flags[c * 8 + d] = value
-    if not directed:
-        flags[nbr[c, d] * 8 + ((d + 4) & 7)] = value
+def _turns(pdir, n):  # pragma: no cover - compiled
+    t = 0
+    for k in range(2, n):
+        if pdir[k] != pdir[k - 1]:
+            t += 1
+    return t
 
 
 # ---------------------------------------------------------------------------------- the kernel
@@ -409,6 +423,12 @@ def run_colony(
     best_len : float (inf if no ant ever arrived)
     hist : float64 (4, iterations_run): iteration-best, best-so-far, mean, arrival rate
     ant_steps : int
+
+    Notes
+    -----
+    Pheromone is kept as ``log(tau)`` so that a weight ``tau**alpha * eta**beta`` costs one
+    ``exp`` (computed lazily, once per edge and iteration) and evaporation of an edge without
+    deposit is one addition; the values are those of Eqs. 2-4.
     """
     n_cells = nbr.shape[0]
     n_edges = n_cells * 8
@@ -429,7 +449,9 @@ def run_colony(
     shortcut_ants = iopt[I_SHORTCUT_ANTS] == 1
     Q = fopt[F_Q]
     floor = fopt[F_FLOOR]
+    lfloor = np.log(floor)
     psi = fopt[F_PSI]
+    lpsi = np.log(psi) if psi > 0 else -np.inf
     elitist = fopt[F_ELITIST]
     mmas_ratio = fopt[F_MMAS_RATIO]
     p_mut = fopt[F_P_MUTATION]
@@ -437,13 +459,24 @@ def run_colony(
     wB = fopt[F_W_B]
     wE = fopt[F_W_E]
     time_limit = fopt[F_TIME_LIMIT]
+
+    # compact adjacency: the legal directions of every cell
+    deg = np.zeros(n_cells, np.int64)
+    adj = np.empty((n_cells, 8), np.int64)
     eight = False
     for c in range(n_cells):
-        if nbr[c, 1] >= 0 or nbr[c, 3] >= 0 or nbr[c, 5] >= 0 or nbr[c, 7] >= 0:
-            eight = True
-            break
+        for d in range(8):
+            if nbr[c, d] >= 0:
+                adj[c, deg[c]] = d
+                deg[c] += 1
+                if d & 1:
+                    eight = True
+    leta = np.full(n_edges, -np.inf)
+    for e in range(n_edges):
+        if eta[e] > 0:
+            leta[e] = np.log(eta[e])
 
-    tau = np.full(n_edges, fopt[F_TAU0])
+    ltau = np.full(n_edges, np.log(fopt[F_TAU0]))
     delta = np.zeros(n_edges)
     psi_cnt = np.zeros(n_edges, np.int32)
     zero_flag = np.zeros(n_edges, np.bool_)
@@ -456,11 +489,14 @@ def run_colony(
 
     cap = n_cells + 2
     path = np.empty(cap, np.int64)
+    pdir = np.zeros(cap, np.int64)
     branch = np.empty(cap, np.int64)
     ab_c = np.empty(budget + 1, np.int64)
     ab_d = np.empty(budget + 1, np.int64)
     ib_path = np.empty(cap, np.int64)
+    ib_dir = np.zeros(cap, np.int64)
     best_path = np.empty(cap, np.int64)
+    best_dir = np.zeros(cap, np.int64)
     best_n = 0
     best_len = np.inf
     cand = np.empty(8, np.int64)
@@ -492,8 +528,6 @@ def run_colony(
         ib_n = 0
         arrived = 0
         sum_len = 0.0
-        for k in range(n_edges):
-            delta[k] = 0.0
         touched_any = False
 
         for _ant in range(K):
@@ -505,45 +539,49 @@ def run_colony(
             pops = 0
             n_ab = 0
             success = False
+            i = start
             while True:
-                i = path[p]
                 if i == goal:
                     success = True
                     break
                 nc = 0
                 goal_dir = -1
-                for d in range(8):
+                total = 0.0
+                base = i * 8
+                for k in range(deg[i]):
+                    d = adj[i, k]
                     j = nbr[i, d]
-                    if j < 0 or visited[j] == ant_id:
+                    if visited[j] == ant_id:
                         continue
                     if j == goal:
                         goal_dir = d
+                        break
+                    e = base + d
+                    if w_stamp[e] != it:
+                        w_stamp[e] = it
+                        w[e] = np.exp(alpha * ltau[e] + beta * leta[e])
                     cand[nc] = d
+                    cand_w[nc] = w[e]
+                    total += w[e]
                     nc += 1
                 if goal_dir >= 0:
                     chosen = goal_dir
+                    nc = 2  # not a dead end; the exact count does not matter at the goal
                 elif nc == 0:
-                    # dead end
+                    # dead end (SPEC 6.3)
                     if (not rollback) or pops >= budget or p == 0:
                         break  # deadlock
+                    dprev = pdir[p]
                     prev = path[p - 1]
-                    dprev = _dir_between(prev, i, width)
                     ab_c[n_ab] = prev
                     ab_d[n_ab] = dprev
                     n_ab += 1
                     L -= costs[dprev]
                     p -= 1
                     pops += 1
+                    i = prev
                     continue
                 else:
-                    total = 0.0
-                    for q in range(nc):
-                        e = i * 8 + cand[q]
-                        if w_stamp[e] != it:
-                            w_stamp[e] = it
-                            w[e] = tau[e] ** alpha * eta[e] ** beta
-                        cand_w[q] = w[e]
-                        total += w[e]
                     chosen = cand[nc - 1]
                     if acs and rng.random() <= q0:
                         bw = -1.0
@@ -572,56 +610,63 @@ def run_colony(
                     else:
                         chosen = cand[int(rng.random() * nc)]
                 branch[p] = nc
-                j = nbr[i, chosen]
-                visited[j] = ant_id
+                i = nbr[i, chosen]
+                visited[i] = ant_id
                 L += costs[chosen]
                 p += 1
-                path[p] = j
+                path[p] = i
+                pdir[p] = chosen
                 ant_steps += 1
 
             if not success:
-                # deadlock (SPEC 6.3): zero the dead-end branch
+                # deadlock (SPEC 6.3): zero the dead-end branch ("set to zero")
                 if deadlock == 1:
                     touched_any = True
                     for q in range(n_ab):
-                        _flag_edge(zero_flag, nbr, ab_c[q], ab_d[q], True, directed)
+                        _flag_edge(zero_flag, nbr, ab_c[q], ab_d[q], directed)
                     last_branch = 0
                     for q in range(p - 1, -1, -1):
                         if branch[q] >= 2:
                             last_branch = q
                             break
-                    for q in range(last_branch, p):
-                        dq = _dir_between(path[q], path[q + 1], width)
-                        _flag_edge(zero_flag, nbr, path[q], dq, True, directed)
+                    for q in range(last_branch + 1, p + 1):
+                        _flag_edge(zero_flag, nbr, path[q - 1], pdir[q], directed)
                 elif deadlock == 2:
                     touched_any = True
                     if n_ab > 0:
-                        _flag_edge(zero_flag, nbr, ab_c[n_ab - 1], ab_d[n_ab - 1], True, directed)
+                        _flag_edge(zero_flag, nbr, ab_c[n_ab - 1], ab_d[n_ab - 1], directed)
                     elif p > 0:
-                        dq = _dir_between(path[p - 1], path[p], width)
-                        _flag_edge(zero_flag, nbr, path[p - 1], dq, True, directed)
+                        _flag_edge(zero_flag, nbr, path[p - 1], pdir[p], directed)
                 continue
 
             n = p + 1
+            changed = False
             if shortcut_ants:
-                n = _shortcut_corners(path, n, nbr, width, pos)
+                n2 = _shortcut_corners(path, n, nbr, width, pos)
+                changed = n2 != n
+                n = n2
             if elbow and n >= 3 and rng.random() < p_mut:
                 mstamp += 1
-                n = _elbow_mutation(path, n, nbr, width, costs, rng, mark, mstamp)
+                _elbow_mutation(path, n, nbr, width, costs, rng, mark, mstamp)
                 mstamp += 1
-            L, B = path_stats(path, n, width, costs)
+                changed = True
+            if changed:
+                _fill_dirs(path, n, width, pdir)
+                L = 0.0
+                for q in range(1, n):
+                    L += costs[pdir[q]]
             arrived += 1
             sum_len += L
-            # concave obstacle escaped: gradual reduction of the abandoned edges
+            # concave obstacle escaped without deadlock: gradual reduction of abandoned edges
             if n_ab > 0 and psi < 1.0:
                 touched_any = True
                 for q in range(n_ab):
-                    e = ab_c[q] * 8 + ab_d[q]
-                    psi_cnt[e] += 1
+                    psi_cnt[ab_c[q] * 8 + ab_d[q]] += 1
                     if not directed:
                         psi_cnt[nbr[ab_c[q], ab_d[q]] * 8 + ((ab_d[q] + 4) & 7)] += 1
             if dep_ants == 0:
                 if dep_fit:
+                    B = _turns(pdir, n)
                     E = _near_count(path, n, near_free)
                     L_wst = max(L_wst, L)
                     B_wst = max(B_wst, B)
@@ -637,68 +682,80 @@ def run_colony(
                     amount = Q * F
                 else:
                     amount = Q / L
-                _deposit_path(delta, nbr, path, n, width, amount, directed)
+                _deposit(delta, nbr, path, pdir, n, amount, directed)
             if L < ib_len - 1e-12:
                 ib_len = L
                 ib_n = n
                 for q in range(n):
                     ib_path[q] = path[q]
+                    ib_dir[q] = pdir[q]
 
         # ---------------------------------------------------------------- iteration bookkeeping
         if ib_n > 0 and local_search:
             ib_n = _local_search(ib_path, ib_n, nbr, width, costs, eight, pos)
-            ib_len, _ = path_stats(ib_path, ib_n, width, costs)
+            _fill_dirs(ib_path, ib_n, width, ib_dir)
+            ib_len = 0.0
+            for q in range(1, ib_n):
+                ib_len += costs[ib_dir[q]]
         improved = False
         if ib_n > 0 and ib_len < best_len - 1e-9:
             best_len = ib_len
             best_n = ib_n
             for q in range(ib_n):
                 best_path[q] = ib_path[q]
+                best_dir[q] = ib_dir[q]
             improved = True
         if improved:
             stagnation = 0
         else:
             stagnation += 1
         if dep_ants == 1 and ib_n > 0:
-            _deposit_path(delta, nbr, ib_path, ib_n, width, Q / ib_len, directed)
+            _deposit(delta, nbr, ib_path, ib_dir, ib_n, Q / ib_len, directed)
         elif dep_ants == 2 and best_n > 0:
-            _deposit_path(delta, nbr, best_path, best_n, width, Q / best_len, directed)
+            _deposit(delta, nbr, best_path, best_dir, best_n, Q / best_len, directed)
         if elitist > 0 and best_n > 0:
-            _deposit_path(delta, nbr, best_path, best_n, width, elitist * Q / best_len, directed)
+            _deposit(delta, nbr, best_path, best_dir, best_n, elitist * Q / best_len, directed)
 
         # ---------------------------------------------------------------- pheromone update
-        tmax = np.inf
-        tmin = floor
+        # Eq. 3: tau <- zeta * tau + delta; then gradual reduction, deadlock zeroing, floor
+        lmax = np.inf
+        lmin = lfloor
         if mmas and best_n > 0:
             tmax = Q / (max(1.0 - zeta, 1e-3) * best_len)
-            tmin = max(tmax / mmas_ratio, floor)
+            lmax = np.log(tmax)
+            lmin = max(np.log(tmax / mmas_ratio), lfloor)
+        lz = np.log(zeta) if zeta > 0 else -np.inf
         for e in range(n_edges):
-            t = zeta * tau[e] + delta[e]
+            de = delta[e]
+            if de > 0.0:
+                t = np.log(zeta * np.exp(ltau[e]) + de)
+                delta[e] = 0.0
+            else:
+                t = ltau[e] + lz
             if touched_any:
                 if psi_cnt[e] > 0:
-                    t *= psi ** psi_cnt[e]
+                    t += psi_cnt[e] * lpsi
                     psi_cnt[e] = 0
                 if zero_flag[e]:
-                    t = floor
+                    t = lfloor
                     zero_flag[e] = False
-            if t < tmin:
-                t = tmin
-            elif t > tmax:
-                t = tmax
-            tau[e] = t
+            if t < lmin:
+                t = lmin
+            elif t > lmax:
+                t = lmax
+            ltau[e] = t
         if normalize:
-            tm = 0.0
+            tm = -np.inf
             for e in range(n_edges):
-                if tau[e] > tm:
-                    tm = tau[e]
-            if tm > 0:
-                for e in range(n_edges):
-                    tau[e] = max(tau[e] / tm, floor)
-            for q in range(best_n - 1):
-                d = _dir_between(best_path[q], best_path[q + 1], width)
-                tau[best_path[q] * 8 + d] = 1.0
+                if leta[e] > -np.inf and ltau[e] > tm:
+                    tm = ltau[e]
+            for e in range(n_edges):
+                ltau[e] = max(ltau[e] - tm, lfloor)
+            for q in range(1, best_n):
+                d = best_dir[q]
+                ltau[best_path[q - 1] * 8 + d] = 0.0
                 if not directed:
-                    tau[best_path[q + 1] * 8 + ((d + 4) & 7)] = 1.0
+                    ltau[best_path[q] * 8 + ((d + 4) & 7)] = 0.0
 
         hist[0, it] = ib_len if ib_n > 0 else np.nan
         hist[1, it] = best_len if best_n > 0 else np.nan

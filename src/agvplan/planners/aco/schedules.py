@@ -27,7 +27,9 @@ def adaptive(i_n: int, low: float, high: float, theta: float) -> float:
     return high - theta * (high - low) / i_n
 
 
-def zeta(i_n: int, zeta0: float, theta: float, schedule: str = "paper", floor: float = 0.0) -> float:
+def zeta(
+    i_n: int, zeta0: float, theta: float, schedule: str = "paper", floor: float = 0.0
+) -> float:
     """Retention zeta at iteration ``I_N`` (Eq. 7 and the SPEC 6.2 options).
 
     ``"paper"``: ``zeta0`` while ``I_N <= Theta``, then ``(1 - sqrt(Theta / I_N)) * zeta0``
