@@ -89,11 +89,11 @@ def comparison_table(results: list[PlanResult], title: str | None = None):  # ->
     from rich import box
     from rich.table import Table
 
-    table = Table(title=title, box=box.SIMPLE_HEAD, pad_edge=False)
+    table = Table(title=title, box=box.SIMPLE_HEAD, pad_edge=False, collapse_padding=True)
     for col in ("algorithm", "status", "length", "optimum", "gap %", "turns", "I_conv",
-                "arrival %", "time ms"):
+                "arrive %", "ms"):
         left = col in ("algorithm", "status")
-        table.add_column(col, justify="left" if left else "right", no_wrap=left)
+        table.add_column(col, justify="left" if left else "right", no_wrap=True)
 
     def f(v: float | None, spec: str) -> str:
         return "-" if v is None else format(v, spec)
@@ -102,7 +102,7 @@ def comparison_table(results: list[PlanResult], title: str | None = None):  # ->
         rates = [a for a in r.history.get("arrival_rate", []) if a is not None]
         arrival = 100 * statistics.fmean(rates) if rates else None
         table.add_row(
-            r.algorithm, r.status.value, f(r.length, ".3f"), f(r.optimal_length, ".3f"),
+            r.algorithm, r.status.value, f(r.length, ".2f"), f(r.optimal_length, ".2f"),
             f(None if r.gap is None else 100 * r.gap, ".2f"), f(r.turns, "d"),
             f(r.best_iteration, "d"), f(arrival, ".1f"), f(1000 * r.runtime_s, ".1f"),
         )
@@ -120,7 +120,7 @@ def demo_command(
     """Plan the paper's scenario with every algorithm; print a comparison and write a figure.
 
     The classic 20x20 map shipped with agvplan, paper start (1,19) -> goal (19,1), 100 ants,
-    150 iterations. 'arrival %' is the mean share of ants reaching the goal per iteration;
+    150 iterations. 'arrive %' is the mean share of ants reaching the goal per iteration;
     I_conv is the first iteration that found the final best path (SPEC 9).
     """
     from rich.console import Console
