@@ -17,7 +17,7 @@ JSON_KEYS = (
 )
 
 
-class Status(str, enum.Enum):
+class Status(enum.StrEnum):
     """Outcome of a planning call (after OMPL's ``PlannerStatus``).
 
     ``solved``: a path was found. ``no_path``: the goal is not reachable from the start.

@@ -3,28 +3,14 @@
 from __future__ import annotations
 
 import numba as nb
-import numpy as np
 
-__all__ = ["heap_new", "heap_pop", "heap_push"]
+__all__ = ["heap_pop", "heap_push"]
 
 
 @nb.njit(cache=True, inline="always")
-def heap_new(capacity: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Empty heap: (keys, items, size holder)."""
-    return np.empty(capacity, np.float64), np.empty(capacity, np.int64), np.zeros(1, np.int64)
-
-
-@nb.njit(cache=True)
 def heap_push(keys, items, size, key, item):  # pragma: no cover - compiled
-    """Push ``item`` with ``key``; grows the arrays when full (returns them)."""
-    n = size[0]
-    if n == keys.shape[0]:
-        k2 = np.empty(2 * n + 16, np.float64)
-        i2 = np.empty(2 * n + 16, np.int64)
-        k2[:n] = keys[:n]
-        i2[:n] = items[:n]
-        keys, items = k2, i2
-    i = n
+    """Push ``item`` with ``key``; the caller sizes the arrays for the most pushes it can make."""
+    i = size[0]
     while i > 0:
         p = (i - 1) >> 1
         if keys[p] <= key:
@@ -34,8 +20,7 @@ def heap_push(keys, items, size, key, item):  # pragma: no cover - compiled
         i = p
     keys[i] = key
     items[i] = item
-    size[0] = n + 1
-    return keys, items
+    size[0] += 1
 
 
 @nb.njit(cache=True)

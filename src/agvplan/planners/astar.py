@@ -14,7 +14,7 @@ import numba as nb
 import numpy as np
 from pydantic import BaseModel, ConfigDict
 
-from agvplan.grid import DIR_COSTS, GridMap
+from agvplan.grid import DIR_COSTS, DIRECTIONS, GridMap
 from agvplan.planners._heap import heap_pop, heap_push
 from agvplan.planners.base import Planner, register
 from agvplan.result import PlanResult, Status
@@ -24,18 +24,24 @@ __all__ = ["AStar", "astar", "shortest_length"]
 _SQRT2_M1 = math.sqrt(2.0) - 1.0
 
 
+_DX = np.array([dx for dx, _ in DIRECTIONS], np.int64)
+_DY = np.array([dy for _, dy in DIRECTIONS], np.int64)
+
+
 @nb.njit(cache=True)
-def _astar_kernel(nbr, costs, width, start, goal, eight):  # pragma: no cover - compiled
+def _astar_kernel(nbr, costs, dxs, dys, width, start, goal, eight):  # pragma: no cover - compiled
     n = nbr.shape[0]
     g = np.full(n, np.inf)
     parent = np.full(n, -1, np.int64)
     closed = np.zeros(n, np.bool_)
-    keys = np.empty(1024, np.float64)
-    items = np.empty(1024, np.int64)
+    # every push follows a strict improvement of g along an edge: at most 8 n + 1 pushes
+    cap = 8 * n + 1
+    keys = np.empty(cap, np.float64)
+    items = np.empty(cap, np.int64)
     size = np.zeros(1, np.int64)
     gx, gy = goal % width, goal // width
     g[start] = 0.0
-    keys, items = heap_push(keys, items, size, 0.0, start)
+    heap_push(keys, items, size, 0.0, start)
     while size[0] > 0:
         _, u = heap_pop(keys, items, size)
         if closed[u]:
@@ -44,6 +50,7 @@ def _astar_kernel(nbr, costs, width, start, goal, eight):  # pragma: no cover - 
         if u == goal:
             break
         gu = g[u]
+        ux, uy = u % width, u // width
         for d in range(8):
             v = nbr[u, d]
             if v < 0 or closed[v]:
@@ -52,14 +59,14 @@ def _astar_kernel(nbr, costs, width, start, goal, eight):  # pragma: no cover - 
             if ng < g[v] - 1e-12:
                 g[v] = ng
                 parent[v] = u
-                dx = abs(v % width - gx)
-                dy = abs(v // width - gy)
+                ddx = abs(ux + dxs[d] - gx)
+                ddy = abs(uy + dys[d] - gy)
                 if eight:
-                    h = max(dx, dy) + 0.41421356237309515 * min(dx, dy)
+                    h = max(ddx, ddy) + 0.41421356237309515 * min(ddx, ddy)
                 else:
-                    h = float(dx + dy)
+                    h = float(ddx + ddy)
                 # tie-break towards deeper nodes: subtract a tiny multiple of g
-                keys, items = heap_push(keys, items, size, ng + h - 1e-9 * ng, v)
+                heap_push(keys, items, size, ng + h - 1e-9 * ng, v)
     if not closed[goal]:
         return np.inf, np.empty(0, np.int64)
     count = 1
@@ -87,7 +94,7 @@ def astar(grid: GridMap, start: tuple[int, int], goal: tuple[int, int]):
     """
     s, t = grid.index(*start), grid.index(*goal)
     length, cells = _astar_kernel(
-        grid.neighbor_table(), DIR_COSTS, grid.width, s, t, grid.connectivity == 8
+        grid.neighbor_table(), DIR_COSTS, _DX, _DY, grid.width, s, t, grid.connectivity == 8
     )
     if not np.isfinite(length):
         return None, math.inf

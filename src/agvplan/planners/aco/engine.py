@@ -476,6 +476,8 @@ def run_colony(
         if eta[e] > 0:
             leta[e] = np.log(eta[e])
 
+    # weights: all edges once per iteration on small maps, lazily (first use) on large ones
+    lazy = n_edges > 64 * K
     ltau = np.full(n_edges, np.log(fopt[F_TAU0]))
     delta = np.zeros(n_edges)
     psi_cnt = np.zeros(n_edges, np.int32)
@@ -529,6 +531,10 @@ def run_colony(
         arrived = 0
         sum_len = 0.0
         touched_any = False
+        if not lazy:
+            for e in range(n_edges):
+                if leta[e] > -np.inf:
+                    w[e] = np.exp(alpha * ltau[e] + beta * leta[e])
 
         for _ant in range(K):
             ant_id += 1
@@ -557,7 +563,7 @@ def run_colony(
                         goal_dir = d
                         break
                     e = base + d
-                    if w_stamp[e] != it:
+                    if lazy and w_stamp[e] != it:
                         w_stamp[e] = it
                         w[e] = np.exp(alpha * ltau[e] + beta * leta[e])
                     cand[nc] = d
