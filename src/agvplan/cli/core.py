@@ -162,9 +162,14 @@ def _fmt(v: float | None, spec: str = ".4f") -> str:
     return "-" if v is None else format(v, spec)
 
 
+def pct(ratio: float) -> str:
+    """``ratio`` as a percentage with two decimals (rounding noise such as -1e-16 shows as 0.00)."""
+    return f"{round(100 * ratio, 2) + 0.0:.2f}"
+
+
 def summary_line(result: PlanResult) -> str:
     """The short human summary of one run (status, length, optimum, gap, turns, I_conv, time)."""
-    gap = "-" if result.gap is None else f"{100 * result.gap:.2f} %"
+    gap = "-" if result.gap is None else f"{pct(result.gap)} %"
     conv = "-" if result.best_iteration is None else f"{result.best_iteration}"
     if result.iterations is not None and result.best_iteration is not None:
         conv += f"/{result.iterations}"
@@ -344,6 +349,14 @@ def _invalid_record(planner: Any, grid: GridMap, row: Any, seed: int, error: str
     return rec
 
 
+def _write_line(fd: int, line: str) -> None:
+    """Append one whole line with (normally) one ``write`` call, then fsync it to disk."""
+    data = memoryview(line.encode("utf-8"))
+    while data:
+        data = data[os.write(fd, data):]
+    os.fsync(fd)
+
+
 def _done_rows(out: Path, planner: Any, seed: int) -> set[int]:
     """Rows already in ``out`` (for ``--resume``); drops a torn last line, checks the settings."""
     if not out.exists():
@@ -449,8 +462,8 @@ def scen_command(
     gaps: list[float] = []
     skipped = 0
     err = Console(stderr=True)
-    mode = "a" if resume else "w"
-    with out.open(mode, encoding="utf-8") as fh, Progress(
+    mode = "ab" if resume else "wb"
+    with out.open(mode, buffering=0) as fh, Progress(
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
         console=err,
     ) as progress:
@@ -466,15 +479,13 @@ def scen_command(
                 rec = _invalid_record(planner, grid, r, seed, str(exc))
             rec["row"] = r.row
             rec["scen_optimal"] = r.optimal_length
-            fh.write(json.dumps(rec) + "\n")
-            fh.flush()
-            os.fsync(fh.fileno())
+            _write_line(fh.fileno(), json.dumps(rec) + "\n")
             counts[rec["status"]] += 1
             if rec["gap"] is not None:
                 gaps.append(rec["gap"])
             progress.advance(task)
     ran = sum(counts.values())
-    mean_gap = f"{100 * sum(gaps) / len(gaps):.2f} %" if gaps else "-"
+    mean_gap = f"{pct(sum(gaps) / len(gaps))} %" if gaps else "-"
     typer.echo(
         f"{ran} rows run ({skipped} already done), solved {counts['solved']}, "
         f"no_path {counts['no_path']}, timeout {counts['timeout']}, invalid {counts['invalid']}, "

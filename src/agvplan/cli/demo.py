@@ -89,6 +89,8 @@ def comparison_table(results: list[PlanResult], title: str | None = None):  # ->
     from rich import box
     from rich.table import Table
 
+    from agvplan.cli.core import pct
+
     table = Table(title=title, box=box.SIMPLE_HEAD, pad_edge=False, collapse_padding=True)
     for col in ("algorithm", "status", "length", "optimum", "gap %", "turns", "I_conv",
                 "arrive %", "ms"):
@@ -103,7 +105,7 @@ def comparison_table(results: list[PlanResult], title: str | None = None):  # ->
         arrival = 100 * statistics.fmean(rates) if rates else None
         table.add_row(
             r.algorithm, r.status.value, f(r.length, ".2f"), f(r.optimal_length, ".2f"),
-            f(None if r.gap is None else 100 * r.gap, ".2f"), f(r.turns, "d"),
+            "-" if r.gap is None else pct(r.gap), f(r.turns, "d"),
             f(r.best_iteration, "d"), f(arrival, ".1f"), f(1000 * r.runtime_s, ".1f"),
         )
     return table
