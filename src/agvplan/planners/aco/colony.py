@@ -39,6 +39,11 @@ class ColonyParams(BaseModel):
     time_limit: float | None = Field(
         None, gt=0, description="stop after this many seconds (checked once per iteration)"
     )
+    max_ant_steps: int | None = Field(
+        None,
+        ge=1,
+        description="moves an ant may make before it gives up (default 4 * (width + height))",
+    )
 
 
 def heuristic_table(
@@ -131,6 +136,7 @@ class Colony(Planner):
         iopt[engine.I_ITERATIONS] = p.iterations
         iopt[engine.I_BUDGET] = max(grid.width, grid.height)
         iopt[engine.I_DIRECTED] = int(p.directed)
+        iopt[engine.I_MAX_STEPS] = p.max_ant_steps or 4 * (grid.width + grid.height)
         fopt[engine.F_Q] = p.Q
         fopt[engine.F_TAU0] = p.tau0
         fopt[engine.F_FLOOR] = p.tau_floor

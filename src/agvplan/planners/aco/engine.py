@@ -35,7 +35,8 @@ I_ELBOW = 11
 I_LOCAL_SEARCH = 12  # shortcut the iteration-best path before deposit
 I_NORMALIZE = 13  # IACA replication: normalise tau to [0, 1], best edges to 1
 I_SHORTCUT_ANTS = 14  # corner shortcuts on every arriving ant's own path
-N_IOPT = 15
+I_MAX_STEPS = 15  # moves an ant may make before it gives up (no deadlock rule applies)
+N_IOPT = 16
 
 # Float options (index into ``fopt``).
 F_Q = 0
@@ -57,6 +58,7 @@ IOPT = {
     "deposit_qty": I_DEPOSIT_QTY, "deposit_ants": I_DEPOSIT_ANTS, "directed": I_DIRECTED,
     "zeta_trigger": I_ZETA_TRIGGER, "mmas": I_MMAS, "elbow": I_ELBOW,
     "local_search": I_LOCAL_SEARCH, "normalize": I_NORMALIZE, "shortcut_ants": I_SHORTCUT_ANTS,
+    "max_steps": I_MAX_STEPS,
 }
 FOPT = {
     "Q": F_Q, "tau0": F_TAU0, "floor": F_FLOOR, "psi": F_PSI, "elitist": F_ELITIST,
@@ -447,6 +449,7 @@ def run_colony(
     local_search = iopt[I_LOCAL_SEARCH] == 1
     normalize = iopt[I_NORMALIZE] == 1
     shortcut_ants = iopt[I_SHORTCUT_ANTS] == 1
+    max_steps = iopt[I_MAX_STEPS]
     Q = fopt[F_Q]
     floor = fopt[F_FLOOR]
     lfloor = np.log(floor)
@@ -545,10 +548,15 @@ def run_colony(
             pops = 0
             n_ab = 0
             success = False
+            gave_up = False
+            moves = 0
             i = start
             while True:
                 if i == goal:
                     success = True
+                    break
+                if moves >= max_steps:
+                    gave_up = True
                     break
                 nc = 0
                 goal_dir = -1
@@ -622,8 +630,11 @@ def run_colony(
                 p += 1
                 path[p] = i
                 pdir[p] = chosen
-                ant_steps += 1
+                moves += 1
 
+            ant_steps += moves
+            if gave_up:
+                continue
             if not success:
                 # deadlock (SPEC 6.3): zero the dead-end branch ("set to zero")
                 if deadlock == 1:
