@@ -1,0 +1,355 @@
+"""Run an experiment on Dask and commit every finished batch to the store (issue 6, SPEC 9).
+
+By default a ``dask.distributed.LocalCluster`` with ``n_workers`` single-threaded worker
+processes is started (all cores unless told otherwise); with ``scheduler="tcp://host:port"`` an
+existing cluster is used. ``n_workers=0`` runs everything in this process without Dask (the
+sequential reference). Each worker warms the numba caches once, maps are scattered to every
+worker once, runs go out in batches, and the client commits each finished batch in one
+transaction as the futures complete. Because every run's seed is part of its key, the results
+do not depend on the worker count or the order of completion.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import socket
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from agvplan.bench.spec import Experiment, MapInfo, RunSpec
+from agvplan.bench.store import Store, environment
+from agvplan.errors import InputError
+from agvplan.grid import GridMap
+from agvplan.planners.base import make_planner
+
+__all__ = ["RunSummary", "execute_batch", "run_experiment", "warm_up"]
+
+#: Plan JSON scalars copied into the store.
+_SCALARS = (
+    "status", "length", "optimal_length", "gap", "turns", "turning_angle", "iterations",
+    "best_iteration", "stable_iteration", "runtime_s", "ant_steps",
+)
+
+Job = tuple[str, tuple[int, int], tuple[int, int], str, dict[str, Any], int]
+
+
+@dataclass
+class RunSummary:
+    """What one invocation did."""
+
+    total: int
+    skipped: int
+    done: int
+    errors: int
+    elapsed_s: float
+    workers: int
+    interrupted: bool = False
+
+
+# --------------------------------------------------------------------------- worker side
+def execute_batch(grid: GridMap, jobs: Sequence[Job], history: bool = True) -> list[dict[str, Any]]:
+    """Plan every job of a batch on ``grid`` (runs on a worker; also used sequentially).
+
+    A run that raises is recorded with status ``error`` and the message, so one bad run does
+    not stop a sweep.
+    """
+    host = f"{socket.gethostname()}:{os.getpid()}"
+    out = []
+    for key, start, goal, algorithm, params, seed in jobs:
+        t0 = time.perf_counter()
+        error = None
+        try:
+            d = make_planner(algorithm, **params).plan(grid, start, goal, seed=seed).to_dict()
+        except Exception as exc:  # noqa: BLE001 - recorded, the sweep goes on
+            d = {"status": "error"}
+            error = f"{type(exc).__name__}: {exc}".splitlines()[0]
+        row = {k: d.get(k) for k in _SCALARS}
+        row.update(
+            key=key,
+            path=d.get("path"),
+            history=d.get("history") if history else None,
+            wall_s=time.perf_counter() - t0,
+            worker=host,
+            error=error,
+            finished_at=time.time(),
+        )
+        out.append(row)
+    return out
+
+
+def warm_up(algorithms: Iterable[str]) -> float:
+    """Compile/load the numba kernels of ``algorithms`` with tiny runs on a 5x5 map (seconds)."""
+    import numpy as np
+
+    t0 = time.perf_counter()
+    grid = GridMap(np.zeros((5, 5), dtype=bool), "warm")
+    for name in algorithms:
+        try:
+            planner = make_planner(name, ants=2, iterations=2)
+        except InputError:
+            planner = make_planner(name)
+        planner.plan(grid, (0, 0), (4, 4), seed=0)
+    return time.perf_counter() - t0
+
+
+# --------------------------------------------------------------------------- client side
+def _static_row(exp: Experiment, run: RunSpec) -> dict[str, Any]:
+    info: MapInfo = exp.maps[run.map_index]
+    g = info.grid
+    return {
+        "key": run.key,
+        "spec_hash": exp.spec_hash,
+        "experiment": exp.name,
+        "map": info.name,
+        "map_source": info.source,
+        "map_hash": info.hash,
+        "map_width": g.width,
+        "map_height": g.height,
+        "map_free": g.n_free,
+        "connectivity": g.connectivity,
+        "corner_cutting": g.corner_cutting,
+        "start": list(run.start),
+        "goal": list(run.goal),
+        "bucket": run.bucket,
+        "scen_optimal": run.scen_optimal,
+        "algorithm": run.algorithm,
+        "label": run.label,
+        "params": run.params,
+        "seed": run.seed,
+    }
+
+
+def _batches(runs: list[RunSpec], size: int) -> list[tuple[int, list[RunSpec]]]:
+    by_map: dict[int, list[RunSpec]] = {}
+    for r in runs:
+        by_map.setdefault(r.map_index, []).append(r)
+    out = []
+    for mi, rs in by_map.items():
+        out += [(mi, rs[i : i + size]) for i in range(0, len(rs), size)]
+    return out
+
+
+def _job(r: RunSpec) -> Job:
+    return (r.key, r.start, r.goal, r.algorithm, r.params, r.seed)
+
+
+class _Progress:
+    """A rich progress bar (stderr) with run rate and ETA; silent when ``enabled`` is false."""
+
+    def __init__(self, total: int, enabled: bool) -> None:
+        self.enabled = enabled
+        self.t0 = time.perf_counter()
+        self.done = 0
+        if not enabled:
+            return
+        from rich.console import Console
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
+
+        self.bar = Progress(
+            TextColumn("[bold]bench"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("{task.fields[rate]}"),
+            TimeElapsedColumn(),
+            TextColumn("ETA"),
+            TimeRemainingColumn(),
+            console=Console(stderr=True),
+            transient=False,
+        )
+        self.task = self.bar.add_task("runs", total=total, rate="- runs/s")
+        self.bar.start()
+
+    def advance(self, n: int) -> None:
+        self.done += n
+        if self.enabled:
+            rate = self.done / max(time.perf_counter() - self.t0, 1e-9)
+            self.bar.update(self.task, advance=n, rate=f"{rate:.1f} runs/s")
+
+    def close(self) -> None:
+        if self.enabled:
+            self.bar.stop()
+
+
+def _auto_batch(n_todo: int, n_workers: int) -> int:
+    return max(1, min(50, math.ceil(n_todo / (max(n_workers, 1) * 8))))
+
+
+def run_experiment(
+    exp: Experiment,
+    out_dir: str | Path,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    batch_size: int | None = None,
+    progress: bool = True,
+    on_batch: Callable[[int], None] | None = None,
+) -> RunSummary:
+    """Run the runs of ``exp`` whose keys are not yet in ``out_dir``'s store.
+
+    Parameters
+    ----------
+    exp : Experiment
+        From :func:`agvplan.bench.spec.load_spec`.
+    out_dir : path
+        Output directory (``results.sqlite``, ``manifest.json``).
+    workers : int, optional
+        Worker processes of the local cluster (default: all cores); ``0`` = in this process.
+    scheduler : str, optional
+        Address of an existing Dask scheduler (``tcp://host:port``); overrides ``workers``.
+    batch_size : int, optional
+        Runs per task (default: the spec's, else about 1/8 of each worker's share, at most 50).
+    progress : bool
+        Show the progress bar.
+    on_batch : callable, optional
+        Called with the number of rows stored after every committed batch.
+
+    Notes
+    -----
+    Ctrl-C cancels the pending futures, closes the cluster and re-raises ``KeyboardInterrupt``;
+    every batch committed before it stays in the store.
+    """
+    if workers is not None and workers < 0:
+        raise InputError(f"--workers must be >= 0, got {workers}")
+    t0 = time.perf_counter()
+    store = Store(out_dir)
+    try:
+        done_keys = store.keys()
+        todo = [r for r in exp.runs if r.key not in done_keys]
+        n_workers = 0 if (workers == 0 and scheduler is None) else (workers or os.cpu_count() or 1)
+        manifest = {
+            "experiment": exp.name,
+            "spec_source": exp.source,
+            "spec_hash": exp.spec_hash,
+            "spec": exp.spec,
+            "runs_total": len(exp.runs),
+            "runs_todo": len(todo),
+            "workers": n_workers,
+            "scheduler": scheduler,
+            "started_at": time.time(),
+            **environment(),
+        }
+        store.add_manifest(manifest)
+        summary = RunSummary(len(exp.runs), len(exp.runs) - len(todo), 0, 0, 0.0, n_workers)
+        if not todo:
+            summary.elapsed_s = time.perf_counter() - t0
+            return summary
+        size = batch_size or exp.batch_size or _auto_batch(len(todo), n_workers or 1)
+        batches = _batches(todo, size)
+        static = {r.key: _static_row(exp, r) for r in todo}
+        bar = _Progress(len(todo), progress)
+
+        def commit(rows: list[dict[str, Any]]) -> None:
+            merged = [{**static[r["key"]], **r} for r in rows]
+            store.insert(merged)
+            summary.done += len(rows)
+            summary.errors += sum(1 for r in rows if r.get("error"))
+            bar.advance(len(rows))
+            if on_batch is not None:
+                on_batch(len(rows))
+
+        try:
+            if scheduler is None and n_workers == 0:
+                for mi, chunk in batches:
+                    commit(execute_batch(exp.maps[mi].grid, [_job(r) for r in chunk], exp.history))
+            else:
+                summary.workers = _run_dask(exp, batches, commit, n_workers, scheduler)
+        except KeyboardInterrupt:
+            summary.interrupted = True
+            raise
+        finally:
+            bar.close()
+            summary.elapsed_s = time.perf_counter() - t0
+        return summary
+    finally:
+        store.close()
+
+
+def _run_dask(
+    exp: Experiment,
+    batches: list[tuple[int, list[RunSpec]]],
+    commit: Callable[[list[dict[str, Any]]], None],
+    n_workers: int,
+    scheduler: str | None,
+) -> int:
+    """Submit the batches with a bounded window and commit results as they complete."""
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    client = None
+    futures: list[Any] = []
+    try:
+        if scheduler is None:
+            cluster = LocalCluster(
+                n_workers=n_workers,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
+            )
+            client = Client(cluster)
+        else:
+            try:
+                client = Client(scheduler, timeout="20s")
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise InputError(f"cannot connect to scheduler {scheduler}: {exc}") from None
+            client.wait_for_workers(1, timeout=60)
+        n_live = max(1, len(client.scheduler_info().get("workers", {})))
+        client.run(warm_up, exp.algorithms)
+        used = sorted({mi for mi, _ in batches})
+        grids = client.scatter({f"map-{exp.maps[mi].hash}": exp.maps[mi].grid for mi in used},
+                               broadcast=True, hash=False)
+        pending = list(reversed(batches))
+        window = max(4, 3 * n_live)
+
+        def submit() -> Any:
+            mi, chunk = pending.pop()
+            fut = client.submit(
+                execute_batch,
+                grids[f"map-{exp.maps[mi].hash}"],
+                [_job(r) for r in chunk],
+                exp.history,
+                pure=False,
+            )
+            futures.append(fut)
+            return fut
+
+        ac = as_completed([submit() for _ in range(min(window, len(pending)))])
+        for fut in ac:
+            rows = fut.result()
+            futures.remove(fut)
+            fut.release()
+            commit(rows)
+            if pending:
+                ac.add(submit())
+        return n_live
+    except BaseException:
+        if client is not None and futures:
+            try:
+                client.cancel(futures)
+            except Exception:  # noqa: BLE001 - best effort while shutting down
+                pass
+        raise
+    finally:
+        if client is not None:
+            try:
+                client.close(timeout=10)
+            except Exception:  # noqa: BLE001
+                pass
+        if cluster is not None:
+            try:
+                cluster.close(timeout=10)
+            except Exception:  # noqa: BLE001
+                pass

@@ -1,0 +1,551 @@
+"""Experiment specs: a YAML file -> a validated, fully expanded list of runs with stable keys.
+
+A spec names maps, start-goal pairs, algorithms with parameter grids, seeds and a per-run time
+limit (issue 6). :func:`load_spec` validates everything (maps load, pairs are legal, every
+algorithm/parameter combination instantiates) *before* any run starts; a problem raises
+:class:`~agvplan.errors.InputError` whose message starts with the spec file and the field, e.g.
+``quick.yaml: algorithms[1].params: unknown parameter 'antz' for algorithm 'taca'``.
+
+Paths
+-----
+Relative paths are relative to the spec file. ``${VAR}`` is replaced by the environment variable
+``VAR``; ``${AGVPLAN_SHARED_DATA}``, when unset, defaults to the first ``shared/data`` directory
+found in an ancestor of the spec file's directory (``/work/shared/data`` for the specs in
+``benchmarks/specs/`` of a checkout at ``/work/main``). ``builtin:NAME`` is a shipped 20x20 map.
+
+Run key
+-------
+``sha256`` of the canonical JSON of (map content hash, start, goal, algorithm, the parameters as
+written in the spec after type coercion, seed), first 32 hex digits. The map content hash covers
+the occupancy and the move model, so a renamed or moved map keeps its keys.
+"""
+
+from __future__ import annotations
+
+import glob
+import hashlib
+import itertools
+import json
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numba
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from agvplan.api import PAPER_GOAL, PAPER_START, builtin_map
+from agvplan.errors import InputError
+from agvplan.grid import GridMap
+from agvplan.io.maps import load_map
+from agvplan.io.movingai import read_scen
+from agvplan.planners.base import get_planner
+
+__all__ = [
+    "AlgorithmSpec",
+    "Experiment",
+    "MapInfo",
+    "PairSource",
+    "RunSpec",
+    "SpecModel",
+    "expand_spec",
+    "load_spec",
+    "map_hash",
+    "run_key",
+]
+
+_SHARED_VAR = "AGVPLAN_SHARED_DATA"
+
+
+# --------------------------------------------------------------------------- the YAML schema
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class PairSource(_Strict):
+    """One source of start-goal pairs: a ``.scen`` selection, one explicit pair, or random pairs.
+
+    Exactly one of ``scen``, ``start`` (with ``goal``), ``paper`` or ``random`` must be given.
+    ``scen: auto`` means ``<map file>.scen`` beside the map (the MovingAI naming).
+    ``rows`` (list of 0-based data rows or a slice string ``"a:b[:step]"``) and ``buckets`` (list
+    or ``"a:b"``) filter the scen rows; ``per_bucket`` keeps the first k rows of each bucket.
+    ``random: N`` draws N reachable free start/goal pairs per map with generator ``seed``.
+    """
+
+    scen: str | None = None
+    rows: list[int] | str | None = None
+    buckets: list[int] | str | None = None
+    per_bucket: int | None = Field(default=None, ge=1)
+    start: tuple[int, int] | None = None
+    goal: tuple[int, int] | None = None
+    paper: bool | None = None
+    random: int | None = Field(default=None, ge=1, le=100_000)
+    seed: int = Field(default=0, ge=0)
+
+    @model_validator(mode="after")
+    def _one_kind(self) -> PairSource:
+        kinds = [
+            k
+            for k, on in (
+                ("scen", self.scen is not None),
+                ("start/goal", self.start is not None or self.goal is not None),
+                ("paper", bool(self.paper)),
+                ("random", self.random is not None),
+            )
+            if on
+        ]
+        if len(kinds) != 1:
+            raise ValueError(
+                "give exactly one of scen, start+goal, paper: true, random: N "
+                f"(got {', '.join(kinds) or 'none'})"
+            )
+        if kinds[0] == "start/goal" and (self.start is None or self.goal is None):
+            raise ValueError("an explicit pair needs both start and goal")
+        if kinds[0] != "scen" and (self.rows, self.buckets, self.per_bucket) != (None,) * 3:
+            raise ValueError("rows/buckets/per_bucket only apply to a scen source")
+        return self
+
+
+class MapSpec(_Strict):
+    """A map path/glob (or ``builtin:NAME``) with optional pairs overriding the spec's ``pairs``."""
+
+    path: str
+    pairs: list[PairSource] | None = None
+
+
+class AlgorithmSpec(_Strict):
+    """A registered planner with fixed ``params`` and a ``grid`` of values to sweep (cartesian)."""
+
+    name: str
+    label: str | None = None
+    params: dict[str, Any] = Field(default_factory=dict)
+    grid: dict[str, list[Any]] = Field(default_factory=dict)
+    time_limit: float | None = Field(default=None, gt=0)
+
+
+class SpecModel(_Strict):
+    """The top level of a spec file (see the module docstring and ``benchmarks/specs/``)."""
+
+    name: str = "experiment"
+    description: str = ""
+    kind: Literal["plan"] = "plan"
+    maps: list[str | MapSpec] = Field(min_length=1)
+    pairs: list[PairSource] = Field(default_factory=list)
+    connectivity: Literal[4, 8] = 8
+    corner_cutting: bool = False
+    algorithms: list[AlgorithmSpec] = Field(min_length=1)
+    seeds: int | list[int] = 1
+    time_limit: float | None = Field(default=None, gt=0)
+    batch_size: int | None = Field(default=None, ge=1, le=1000)
+    history: bool = True
+
+
+# --------------------------------------------------------------------------- expanded form
+@dataclass(frozen=True)
+class MapInfo:
+    """A loaded map of the experiment."""
+
+    name: str
+    source: str
+    hash: str
+    grid: GridMap = field(repr=False, compare=False)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run: everything that determines its result, plus descriptive extras."""
+
+    key: str
+    map_index: int
+    start: tuple[int, int]
+    goal: tuple[int, int]
+    algorithm: str
+    label: str
+    params: dict[str, Any]
+    seed: int
+    bucket: int | None = None
+    scen_optimal: float | None = None
+
+
+@dataclass
+class Experiment:
+    """A validated spec: its maps and its runs in a fixed order."""
+
+    name: str
+    spec: dict[str, Any]
+    spec_hash: str
+    source: str
+    maps: list[MapInfo]
+    runs: list[RunSpec]
+    batch_size: int | None
+    history: bool
+
+    @property
+    def algorithms(self) -> list[str]:
+        """Distinct planner names, in order of appearance."""
+        return list(dict.fromkeys(r.algorithm for r in self.runs))
+
+
+# --------------------------------------------------------------------------- keys
+def map_hash(grid: GridMap) -> str:
+    """Content hash of a map: shape, occupancy and move model (not its name or path)."""
+    h = hashlib.sha256()
+    h.update(f"{grid.height}x{grid.width};c{grid.connectivity};cc{int(grid.corner_cutting)};".encode())
+    h.update(np.packbits(grid.blocked, axis=None).tobytes())
+    return h.hexdigest()
+
+
+def _canonical(obj: Any) -> str:
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def run_key(
+    map_digest: str,
+    start: tuple[int, int],
+    goal: tuple[int, int],
+    algorithm: str,
+    params: dict[str, Any],
+    seed: int,
+) -> str:
+    """Stable key of one run (32 hex digits of a sha256, see the module docstring)."""
+    payload = {
+        "map": map_digest,
+        "start": [int(start[0]), int(start[1])],
+        "goal": [int(goal[0]), int(goal[1])],
+        "algorithm": algorithm,
+        "params": params,
+        "seed": int(seed),
+    }
+    return hashlib.sha256(_canonical(payload).encode()).hexdigest()[:32]
+
+
+# --------------------------------------------------------------------------- helpers
+def _expand_vars(text: str, base: Path, where: str) -> str:
+    def sub(m: re.Match[str]) -> str:
+        var = m.group(1)
+        val = os.environ.get(var)
+        if val:
+            return val
+        if var == _SHARED_VAR:
+            for anc in [base, *base.parents]:
+                cand = anc / "shared" / "data"
+                if cand.is_dir():
+                    return str(cand)
+            raise InputError(f"{where}: ${{{var}}} is not set and no shared/data above {base}")
+        raise InputError(f"{where}: environment variable {var} is not set")
+
+    return re.sub(r"\$\{([A-Za-z_][A-Za-z0-9_]*)\}", sub, text)
+
+
+def _resolve_paths(pattern: str, base: Path, where: str) -> list[Path]:
+    text = _expand_vars(pattern, base, where)
+    p = Path(text).expanduser()
+    if not p.is_absolute():
+        p = base / p
+    if glob.has_magic(str(p)):
+        found = sorted(Path(s) for s in glob.glob(str(p), recursive=True) if Path(s).is_file())
+        if not found:
+            raise InputError(f"{where}: no file matches {pattern!r}")
+        return found
+    if not p.exists():
+        raise InputError(f"{where}: file not found: {p}")
+    return [p]
+
+
+def _select(spec: list[int] | str | None, n_or_values: list[int], where: str) -> list[int]:
+    """Rows/buckets selection from a list or a ``"a:b[:step]"`` slice over ``n_or_values``."""
+    if spec is None:
+        return list(n_or_values)
+    if isinstance(spec, str):
+        parts = spec.split(":")
+        if not 1 <= len(parts) <= 3:
+            raise InputError(f"{where}: expected 'a:b' or 'a:b:step', got {spec!r}")
+        try:
+            nums = [int(x) if x.strip() else None for x in parts]
+        except ValueError:
+            raise InputError(f"{where}: expected 'a:b' or 'a:b:step', got {spec!r}") from None
+        if len(nums) == 1:
+            nums = [nums[0], None if nums[0] is None else nums[0] + 1]
+        if len(nums) == 3 and nums[2] is not None and nums[2] <= 0:
+            raise InputError(f"{where}: step must be positive in {spec!r}")
+        lo, hi = nums[0], nums[1]
+        step = nums[2] if len(nums) == 3 and nums[2] else 1
+        lo = 0 if lo is None else lo
+        hi = max(n_or_values, default=-1) + 1 if hi is None else hi
+        return [v for v in n_or_values if lo <= v < hi and (v - lo) % step == 0]
+    return list(spec)
+
+
+@numba.njit(cache=True)
+def _components(table: np.ndarray, free: np.ndarray) -> np.ndarray:  # pragma: no cover - numba
+    """Connected-component label of every cell under the move table (-1 for blocked cells)."""
+    n = table.shape[0]
+    labels = np.full(n, -1, np.int32)
+    stack = np.empty(n, np.int32)
+    comp = 0
+    for s in range(n):
+        if not free[s] or labels[s] != -1:
+            continue
+        labels[s] = comp
+        top = 0
+        stack[top] = s
+        top += 1
+        while top > 0:
+            top -= 1
+            c = stack[top]
+            for d in range(table.shape[1]):
+                nb = table[c, d]
+                if nb >= 0 and labels[nb] == -1:
+                    labels[nb] = comp
+                    stack[top] = nb
+                    top += 1
+        comp += 1
+    return labels
+
+
+def random_pairs(
+    grid: GridMap, n: int, seed: int, digest: str | None = None
+) -> list[tuple[tuple[int, int], tuple[int, int]]]:
+    """``n`` random (start, goal) pairs of distinct free cells with a path between them.
+
+    The generator is seeded with ``(seed, map content hash)`` so the pairs of a map do not depend
+    on its position in the spec. Start is uniform over free cells in components of >= 2 cells,
+    goal uniform over the other cells of the start's component.
+    """
+    digest = digest or map_hash(grid)
+    labels = _components(grid.neighbor_table(), ~grid.blocked.reshape(-1))
+    counts = np.bincount(labels[labels >= 0]) if np.any(labels >= 0) else np.zeros(0, np.int64)
+    ok = np.flatnonzero((labels >= 0) & (counts[np.maximum(labels, 0)] >= 2))
+    if ok.size == 0:
+        raise InputError(f"map {grid.name!r}: no two connected free cells for random pairs")
+    order = np.argsort(labels, kind="stable")
+    first = np.searchsorted(labels[order], np.arange(counts.size))
+    rng = np.random.default_rng([int(seed), int(digest[:12], 16)])
+    pairs = []
+    for _ in range(n):
+        s = int(ok[rng.integers(ok.size)])
+        lab = labels[s]
+        members = order[first[lab] : first[lab] + counts[lab]]
+        g = s
+        while g == s:
+            g = int(members[rng.integers(members.size)])
+        pairs.append((grid.cell(s), grid.cell(g)))
+    return pairs
+
+
+def _read_yaml(path: Path) -> dict[str, Any]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"spec file not found: {path}") from None
+    except (IsADirectoryError, UnicodeDecodeError):
+        raise InputError(f"{path}: not a readable YAML spec") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        line = f":{mark.line + 1}" if mark is not None else ""
+        raise InputError(f"{path}{line}: invalid YAML ({getattr(exc, 'problem', exc)})") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: a spec must be a YAML mapping with maps, algorithms, ...")
+    return data
+
+
+def _loc(loc: tuple[Any, ...]) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        elif part in ("str", "MapSpec", "list[int]", "int") or "[" in str(part):
+            continue  # union member tags pydantic inserts
+        else:
+            out += f".{part}" if out else str(part)
+    return out or "spec"
+
+
+def load_spec(path: str | Path, data: dict[str, Any] | None = None) -> Experiment:
+    """Read, validate and expand a YAML spec (``data`` overrides the file's content)."""
+    path = Path(path).resolve()
+    raw = _read_yaml(path) if data is None else data
+    return expand_spec(raw, base=path.parent, source=str(path))
+
+
+def expand_spec(raw: dict[str, Any], base: Path, source: str = "<spec>") -> Experiment:
+    """Validate a spec mapping and expand it into runs (see :func:`load_spec`)."""
+    label = Path(source).name
+    try:
+        spec = SpecModel.model_validate(raw)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        msg = err.get("msg", "invalid")
+        if err.get("type") == "extra_forbidden":
+            msg = "unknown field"
+        raise InputError(f"{label}: {_loc(tuple(err.get('loc', ())))}: {msg}") from None
+
+    def fail(where: str, exc: Exception | str) -> InputError:
+        text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        return InputError(f"{label}: {where}: {text}")
+
+    # seeds
+    seeds = list(range(spec.seeds)) if isinstance(spec.seeds, int) else list(spec.seeds)
+    if not seeds or any(s < 0 for s in seeds):
+        raise fail("seeds", "need a positive count or a list of non-negative integers")
+    if len(set(seeds)) != len(seeds):
+        raise fail("seeds", "duplicate seeds")
+
+    # algorithms: planner exists, every grid point instantiates
+    algo_runs: list[tuple[str, str, dict[str, Any]]] = []
+    for i, alg in enumerate(spec.algorithms):
+        where = f"algorithms[{i}]"
+        try:
+            cls = get_planner(alg.name)
+        except InputError as exc:
+            raise fail(f"{where}.name", exc) from None
+        for gname, values in alg.grid.items():
+            if not values:
+                raise fail(f"{where}.grid.{gname}", "empty list of values")
+            if gname in alg.params:
+                raise fail(f"{where}.grid.{gname}", "also given in params")
+        names = list(alg.grid)
+        limit = alg.time_limit if alg.time_limit is not None else spec.time_limit
+        takes_limit = "time_limit" in cls.Params.model_fields
+        for combo in itertools.product(*(alg.grid[n] for n in names)):
+            given = {**alg.params, **dict(zip(names, combo, strict=True))}
+            if takes_limit and limit is not None and "time_limit" not in given:
+                given["time_limit"] = float(limit)
+            try:
+                planner = cls(**given)
+            except InputError as exc:
+                field_ = "grid" if any(n in str(exc) for n in names) else "params"
+                raise fail(f"{where}.{field_}", exc) from None
+            dumped = planner.params.model_dump(mode="json")
+            params = {k: dumped[k] for k in sorted(given)}
+            tag = alg.label or alg.name
+            if names:
+                tag += "[" + ",".join(f"{n}={v}" for n, v in zip(names, combo, strict=True)) + "]"
+            algo_runs.append((alg.name, tag, params))
+
+    # maps and their pairs
+    maps: list[MapInfo] = []
+    map_pairs: list[list[tuple[tuple[int, int], tuple[int, int], int | None, float | None]]] = []
+    for i, entry in enumerate(spec.maps):
+        where = f"maps[{i}]"
+        mspec = MapSpec(path=entry) if isinstance(entry, str) else entry
+        sources = mspec.pairs if mspec.pairs is not None else spec.pairs
+        pwhere = f"{where}.pairs" if mspec.pairs is not None else "pairs"
+        if not sources:
+            raise fail(pwhere, "no start-goal pairs (give pairs: at the top or per map)")
+        moves = {"connectivity": spec.connectivity, "corner_cutting": spec.corner_cutting}
+        if mspec.path.startswith("builtin:"):
+            try:
+                files: list[Path | None] = [None]
+                grids = [builtin_map(mspec.path.removeprefix("builtin:"), **moves)]
+            except InputError as exc:
+                raise fail(f"{where}", exc) from None
+        else:
+            files = list(_resolve_paths(mspec.path, base, where))
+            grids = []
+            for f in files:
+                try:
+                    grids.append(load_map(f, **moves))
+                except InputError as exc:
+                    raise fail(where, exc) from None
+        for f, grid in zip(files, grids, strict=True):
+            digest = map_hash(grid)
+            src = mspec.path if f is None else str(f)
+            maps.append(MapInfo(grid.name, src, digest, grid))
+            pairs = []
+            for j, ps in enumerate(sources):
+                pairs += _pairs(ps, grid, f, digest, base, f"{pwhere}[{j}]", fail)
+            map_pairs.append(pairs)
+
+    runs: list[RunSpec] = []
+    seen: set[str] = set()
+    for mi, (info, pairs) in enumerate(zip(maps, map_pairs, strict=True)):
+        for start, goal, bucket, opt in pairs:
+            for name, tag, params in algo_runs:
+                run_seeds = [0] if name == "astar" else seeds
+                for seed in run_seeds:
+                    key = run_key(info.hash, start, goal, name, params, seed)
+                    if key in seen:
+                        continue  # the same run listed twice (e.g. overlapping globs)
+                    seen.add(key)
+                    runs.append(RunSpec(key, mi, start, goal, name, tag, params, seed, bucket, opt))
+    dumped_spec = spec.model_dump(mode="json")
+    spec_hash = hashlib.sha256(_canonical(dumped_spec).encode()).hexdigest()[:16]
+    return Experiment(
+        spec.name, dumped_spec, spec_hash, source, maps, runs, spec.batch_size, spec.history
+    )
+
+
+def _pairs(
+    ps: PairSource,
+    grid: GridMap,
+    file: Path | None,
+    digest: str,
+    base: Path,
+    where: str,
+    fail: Any,
+) -> list[tuple[tuple[int, int], tuple[int, int], int | None, float | None]]:
+    out: list[tuple[tuple[int, int], tuple[int, int], int | None, float | None]] = []
+    if ps.scen is not None:
+        if ps.scen == "auto":
+            if file is None:
+                raise fail(f"{where}.scen", "'auto' needs a map file, not a builtin map")
+            scen_path = file.with_name(file.name + ".scen")
+            if not scen_path.exists():
+                raise fail(f"{where}.scen", f"no scen file beside the map: {scen_path}")
+        else:
+            scen_path = _resolve_paths(ps.scen, base, f"{where}.scen")[0]
+        try:
+            rows = read_scen(scen_path)
+        except InputError as exc:
+            raise fail(f"{where}.scen", exc) from None
+        idx = _select(ps.rows, list(range(len(rows))), f"{where}.rows")
+        bad = [r for r in idx if not 0 <= r < len(rows)]
+        if bad:
+            raise fail(f"{where}.rows", f"row {bad[0]} out of range (scen has {len(rows)} rows)")
+        chosen = [rows[r] for r in idx]
+        buckets = sorted({r.bucket for r in chosen})
+        keep = set(_select(ps.buckets, buckets, f"{where}.buckets"))
+        chosen = [r for r in chosen if r.bucket in keep]
+        if ps.per_bucket is not None:
+            count: dict[int, int] = {}
+            sel = []
+            for r in chosen:
+                count[r.bucket] = count.get(r.bucket, 0) + 1
+                if count[r.bucket] <= ps.per_bucket:
+                    sel.append(r)
+            chosen = sel
+        if not chosen:
+            raise fail(where, f"the selection from {scen_path.name} is empty")
+        for r in chosen:
+            if (r.map_width, r.map_height) != (grid.width, grid.height):
+                raise fail(
+                    f"{where}.scen",
+                    f"{scen_path.name} is for a {r.map_width}x{r.map_height} map, "
+                    f"{grid.name} is {grid.width}x{grid.height}",
+                )
+            out.append((r.start, r.goal, r.bucket, r.optimal_length))
+    elif ps.random is not None:
+        try:
+            out += [(s, g, None, None) for s, g in random_pairs(grid, ps.random, ps.seed, digest)]
+        except InputError as exc:
+            raise fail(where, exc) from None
+    else:
+        if ps.paper:
+            start, goal = grid.from_paper(*PAPER_START), grid.from_paper(*PAPER_GOAL)
+        else:
+            assert ps.start is not None and ps.goal is not None
+            start, goal = ps.start, ps.goal
+        out.append((start, goal, None, None))
+    for s, g, _, _ in out:
+        try:
+            grid.check_cell(s, "start")
+            grid.check_cell(g, "goal")
+        except InputError as exc:
+            raise fail(where, f"map {grid.name}: {exc}") from None
+    return out
