@@ -339,6 +339,13 @@ class SwarmPlanner:
 
         t0 = time.perf_counter()
         X = rng.uniform(lo, hi, size=(n_p, d))
+        free_y, free_x = np.nonzero(~blk[ylo : yhi + 1, xlo : xhi + 1])
+        if len(free_x):
+            # waypoints start on free cells of the window (uniform among them, jittered)
+            pick = rng.integers(0, len(free_x), size=(n_p, m))
+            jit = rng.uniform(-0.5, 0.5, size=(n_p, d))
+            X[:, 0::2] = free_x[pick] + xlo - ox + jit[:, 0::2]
+            X[:, 1::2] = free_y[pick] + ylo - oy + jit[:, 1::2]
         # particle 0: waypoints evenly on the straight segment start -> target
         for i in range(m):
             f = (i + 1) / (m + 1)

@@ -56,6 +56,7 @@ def heuristic_table(
     """Heuristic eta for every directed edge, shape ``(n_cells * 8,)``.
 
     ``kind``: ``"goal"`` (1 / Euclidean distance from the candidate cell to the goal),
+    ``"none"`` (1 on every legal edge: the variant computes its heuristic in the kernel),
     ``"edge"`` (1 / d_ij, the paper's literal text), ``"direction"`` (IACA, SPEC 5.1: the goal
     heuristic doubled for moves within ``angle_threshold`` degrees of the start-to-goal
     direction). Each source cell's row is divided by its maximum: a per-source constant cancels
@@ -70,7 +71,9 @@ def heuristic_table(
     for d, (dx, dy) in enumerate(DIRECTIONS):
         j = nbr[:, d]
         ok = j >= 0
-        if kind == "edge":
+        if kind == "none":
+            val = np.ones(n)
+        elif kind == "edge":
             val = np.full(n, 1.0 / DIR_COSTS[d])
         else:
             dist = np.hypot(xs + dx - gx, ys + dy - gy)

@@ -36,7 +36,8 @@ I_LOCAL_SEARCH = 12  # shortcut the iteration-best path before deposit
 I_NORMALIZE = 13  # IACA replication: normalise tau to [0, 1], best edges to 1
 I_SHORTCUT_ANTS = 14  # corner shortcuts on every arriving ant's own path
 I_MAX_STEPS = 15  # moves an ant may make before it gives up (no deadlock rule applies)
-N_IOPT = 16
+I_TURN_HEURISTIC = 16  # eta = Q2 / (d_goal + phi1 * theta + phi2 * [turn]) (SPEC 5, IACA-grid)
+N_IOPT = 17
 
 # Float options (index into ``fopt``).
 F_Q = 0
@@ -50,7 +51,10 @@ F_W_L = 7
 F_W_B = 8
 F_W_E = 9
 F_TIME_LIMIT = 10
-N_FOPT = 11
+F_Q2 = 11
+F_PHI1 = 12
+F_PHI2 = 13
+N_FOPT = 14
 
 IOPT = {
     "ants": I_ANTS, "iterations": I_ITERATIONS, "transition": I_TRANSITION,
@@ -58,12 +62,12 @@ IOPT = {
     "deposit_qty": I_DEPOSIT_QTY, "deposit_ants": I_DEPOSIT_ANTS, "directed": I_DIRECTED,
     "zeta_trigger": I_ZETA_TRIGGER, "mmas": I_MMAS, "elbow": I_ELBOW,
     "local_search": I_LOCAL_SEARCH, "normalize": I_NORMALIZE, "shortcut_ants": I_SHORTCUT_ANTS,
-    "max_steps": I_MAX_STEPS,
+    "max_steps": I_MAX_STEPS, "turn_heuristic": I_TURN_HEURISTIC,
 }
 FOPT = {
     "Q": F_Q, "tau0": F_TAU0, "floor": F_FLOOR, "psi": F_PSI, "elitist": F_ELITIST,
     "mmas_ratio": F_MMAS_RATIO, "p_mutation": F_P_MUTATION, "w_L": F_W_L, "w_B": F_W_B,
-    "w_E": F_W_E, "time_limit": F_TIME_LIMIT,
+    "w_E": F_W_E, "time_limit": F_TIME_LIMIT, "Q2": F_Q2, "phi1": F_PHI1, "phi2": F_PHI2,
 }
 
 _SQRT2 = np.sqrt(2.0)
@@ -450,6 +454,12 @@ def run_colony(
     normalize = iopt[I_NORMALIZE] == 1
     shortcut_ants = iopt[I_SHORTCUT_ANTS] == 1
     max_steps = iopt[I_MAX_STEPS]
+    turn_h = iopt[I_TURN_HEURISTIC] == 1
+    Q2 = fopt[F_Q2]
+    phi1 = fopt[F_PHI1]
+    phi2 = fopt[F_PHI2]
+    gx = goal % width
+    gy = goal // width
     Q = fopt[F_Q]
     floor = fopt[F_FLOOR]
     lfloor = np.log(floor)
@@ -574,9 +584,19 @@ def run_colony(
                     if lazy and w_stamp[e] != it:
                         w_stamp[e] = it
                         w[e] = np.exp(alpha * ltau[e] + beta * leta[e])
+                    we = w[e]
+                    if turn_h:
+                        # direction-dependent heuristic: cannot be cached per edge
+                        dgoal = np.hypot(j % width - gx, j // width - gy)
+                        theta = 0.0
+                        if p > 0:
+                            diff = abs(d - pdir[p])
+                            theta = min(diff, 8 - diff) * (np.pi / 4)
+                        turn = phi2 if theta > 0 else 0.0
+                        we = np.exp(alpha * ltau[e]) * (Q2 / (dgoal + phi1 * theta + turn)) ** beta
                     cand[nc] = d
-                    cand_w[nc] = w[e]
-                    total += w[e]
+                    cand_w[nc] = we
+                    total += we
                     nc += 1
                 if goal_dir >= 0:
                     chosen = goal_dir
