@@ -105,6 +105,26 @@ def near_free_cells(grid: GridMap) -> np.ndarray:
     return (~near).reshape(-1)
 
 
+_WARM = False
+
+
+def _warm_up() -> None:
+    """Load (or compile) the engine once per process, so that ``runtime_s`` is planning time."""
+    global _WARM
+    if _WARM:
+        return
+    _WARM = True
+    tiny = GridMap(np.zeros((2, 2), dtype=bool), "warm-up")
+    n = engine.N_IOPT
+    iopt = np.zeros(n, np.int64)
+    iopt[engine.I_ANTS] = iopt[engine.I_ITERATIONS] = iopt[engine.I_MAX_STEPS] = 1
+    ones = np.ones(1)
+    engine.run_colony(
+        tiny.neighbor_table(), DIR_COSTS, 2, 0, 3, np.ones(32), np.ones(4, dtype=bool),
+        ones, ones, ones, ones, np.ones(2), iopt, np.ones(engine.N_FOPT), np.random.default_rng(0),
+    )
+
+
 class Colony(Planner):
     """Template for the ant colony variants (see the module docstring)."""
 
@@ -127,6 +147,7 @@ class Colony(Planner):
     # -------------------------------------------------------------- the shared run
     def _solve(self, grid, start, goal, rng, result: PlanResult) -> PlanResult:
         p = self.params
+        _warm_up()
         t0 = time.perf_counter()
         nbr = grid.neighbor_table()
         eta = heuristic_table(
