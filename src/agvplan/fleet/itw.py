@@ -1,0 +1,464 @@
+"""Fleet planning: the improved time window ITW (SPEC 8.3), prioritized SIPP and the
+independent "before" picture (issue 5, points 2-3).
+
+ITW, for every AGV in priority order: its spatial route from a registered global planner
+(``iaca-adpa`` by default, SPEC 8.1); (1) the exact waiting adjustment on that fixed route
+(:func:`~agvplan.fleet.sipp.chain_schedule`); (2) if that fails or waits more than ``W_max``
+steps, a re-route: the cells whose reservations made it wait become temporary obstacles and
+the planner replans (``reroute="detour"``) or full-grid SIPP plans (``reroute="sipp"``); the
+feasible schedule with the earlier arrival is kept; (3) otherwise the AGV fails, and failed
+AGVs may swap priority once with the AGV that blocks them. The chosen schedule is reserved
+(goal window to infinity: the AGV parks).
+
+Deviation from SPEC 8.3 (documented): when no detour exists, a waiting schedule longer than
+``W_max`` is still accepted (it is conflict free), rather than reporting a failure.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from agvplan.errors import InputError
+from agvplan.fleet.instance import AgentSpec, FleetInstance
+from agvplan.fleet.reservations import INF, Reservations
+from agvplan.fleet.schedule import AgentSchedule, FleetResult, find_conflicts
+from agvplan.fleet.sipp import chain_schedule, sipp_leg, step_distances
+from agvplan.grid import GridMap
+from agvplan.planners.base import get_planner, make_planner
+from agvplan.result import Status
+
+__all__ = ["plan_fleet", "METHODS", "ORDERS", "REROUTES"]
+
+METHODS = ("itw", "sipp", "independent")
+ORDERS = ("release", "longest", "shortest", "given")
+REROUTES = ("detour", "sipp")
+
+Cell = tuple[int, int]
+
+
+# ------------------------------------------------------------------------------- helpers
+def _timeline(grid: GridMap, cells: Sequence[int], arrivals: Sequence[int]) -> list[Cell]:
+    """Timed path from visits: at ``cells[i]`` from ``arrivals[i]`` to ``arrivals[i+1]-1``;
+    the AGV is at ``cells[0]`` from step 0."""
+    path: list[Cell] = []
+    for i, c in enumerate(cells):
+        end = arrivals[i + 1] if i + 1 < len(cells) else arrivals[i] + 1
+        xy = grid.cell(int(c))
+        path.extend([xy] * (int(end) - len(path)))
+    return path
+
+
+def _descent(dist: np.ndarray, nbr: np.ndarray, start: int) -> list[int]:
+    """A shortest route down the step-distance field (first improving direction)."""
+    route = [start]
+    c = start
+    while dist[c] > 0:
+        for d in range(8):
+            v = nbr[c, d]
+            if v >= 0 and dist[v] == dist[c] - 1:
+                c = int(v)
+                break
+        route.append(c)
+    return route
+
+
+class _Router:
+    """Spatial routes from a registered planner (one seed per call, drawn from the run's rng)."""
+
+    def __init__(self, name: str, params: dict[str, Any], rng: np.random.Generator) -> None:
+        get_planner(name)
+        self.name = name
+        self.planner = make_planner(name, **params)
+        self.rng = rng
+
+    def leg(self, grid: GridMap, a: Cell, b: Cell) -> list[Cell] | None:
+        seed = int(self.rng.integers(0, 2**31 - 1))
+        if a == b:
+            return [a]
+        result = self.planner.plan(grid, a, b, seed=seed)
+        if result.status != Status.SOLVED or not result.path:
+            return None
+        return [tuple(c) for c in result.path]
+
+    def route(self, grid: GridMap, spec: AgentSpec) -> tuple[list[int], list[int]] | None:
+        """Concatenated route over all goals as flat cells, and the index of each goal."""
+        cells = [grid.index(*spec.start)]
+        goal_idx: list[int] = []
+        cur = spec.start
+        for g in spec.goals:
+            leg = self.leg(grid, cur, g)
+            if leg is None:
+                return None
+            cells.extend(grid.index(*c) for c in leg[1:])
+            goal_idx.append(len(cells) - 1)
+            cur = g
+        return cells, goal_idx
+
+
+def _min_wait(n: int, goal_idx: list[int], services: list[int]) -> np.ndarray:
+    mw = np.zeros(n, np.int64)
+    for k, s in zip(goal_idx[:-1], services[:-1], strict=False):
+        mw[k] = s
+    return mw
+
+
+def _naive_visits(cells: Sequence[int], mw: np.ndarray, release: int):
+    """The no-wait timetable of a route (services only): (cells, t_in, t_out)."""
+    n = len(cells)
+    t_in = np.empty(n, np.int64)
+    t_out = np.empty(n, np.int64)
+    t = release
+    for k in range(n):
+        t_in[k] = 0 if k == 0 else t
+        t_out[k] = t + mw[k]
+        t = t_out[k] + 1
+    t_out[-1] = INF
+    return np.asarray(cells, np.int64), t_in, t_out
+
+
+def _visits(cells: Sequence[int], arrivals: Sequence[int]):
+    """Reservation windows of a timed route (the first from step 0, the last to infinity)."""
+    cells = np.asarray(cells, np.int64)
+    arr = np.asarray(arrivals, np.int64)
+    t_in = arr.copy()
+    t_in[0] = 0
+    t_out = np.empty_like(arr)
+    t_out[:-1] = arr[1:] - 1
+    t_out[-1] = INF
+    # merge consecutive visits to the same cell (a goal reached twice in a row)
+    keep = np.ones(len(cells), bool)
+    for i in range(1, len(cells)):
+        if cells[i] == cells[i - 1]:
+            keep[i] = False
+    if not keep.all():
+        idx = np.nonzero(keep)[0]
+        ends = np.append(idx[1:] - 1, len(cells) - 1)
+        return cells[idx], t_in[idx], t_out[ends]
+    return cells, t_in, t_out
+
+
+def _goal_arrivals(arrivals: Sequence[int], goal_idx: list[int]) -> list[int]:
+    return [int(arrivals[k]) for k in goal_idx]
+
+
+# ------------------------------------------------------------------------------- the planner
+class _FleetPlanner:
+    def __init__(
+        self,
+        inst: FleetInstance,
+        method: str,
+        planner: str,
+        planner_params: dict[str, Any],
+        reroute: str,
+        margin: int,
+        order: str,
+        w_max: int | None,
+        priority_swap: bool,
+        seed: int,
+    ) -> None:
+        if method not in METHODS:
+            raise InputError(f"unknown method {method!r}; known: {', '.join(METHODS)}")
+        if reroute not in REROUTES:
+            raise InputError(f"unknown reroute {reroute!r}; known: {', '.join(REROUTES)}")
+        if order not in ORDERS:
+            raise InputError(f"unknown priority order {order!r}; known: {', '.join(ORDERS)}")
+        if margin < 0:
+            raise InputError(f"margin must be >= 0, got {margin}")
+        self.inst = inst
+        self.grid = inst.grid
+        self.nbr = self.grid.neighbor_table()
+        self.method = method
+        self.reroute = reroute
+        self.margin = int(margin)
+        self.order = order
+        self.w_max = 2 * max(self.grid.width, self.grid.height) if w_max is None else int(w_max)
+        self.priority_swap = priority_swap
+        self.rng = np.random.default_rng(seed)
+        self.router = (
+            _Router(planner, planner_params, self.rng) if method in ("itw", "independent") else None
+        )
+        self._dist_cache: dict[int, np.ndarray] = {}
+
+    # -- distances (exact step counts; also the SoC lower bound)
+    def dist(self, goal: int) -> np.ndarray:
+        if goal not in self._dist_cache:
+            self._dist_cache[goal] = step_distances(self.grid, self.grid.cell(goal))
+        return self._dist_cache[goal]
+
+    def lower_bound(self, spec: AgentSpec) -> int:
+        g = self.grid
+        total = spec.release
+        cur = g.index(*spec.start)
+        for goal in spec.goals:
+            d = int(self.dist(g.index(*goal))[cur])
+            if d < 0:
+                return -1
+            total += d
+            cur = g.index(*goal)
+        return total + sum(spec.services[:-1])
+
+    # -- SIPP over all legs
+    def sipp_agent(self, res: Reservations, spec: AgentSpec):
+        g = self.grid
+        cells: list[int] = []
+        arrivals: list[int] = []
+        goal_idx: list[int] = []
+        cur = g.index(*spec.start)
+        t_from, t0 = 0, spec.release
+        last = len(spec.goals) - 1
+        for i, (goal, s) in enumerate(zip(spec.goals, spec.services, strict=False)):
+            gi = g.index(*goal)
+            leg = sipp_leg(res, cur, gi, t_from=t_from, t0=t0, service=s, final=i == last,
+                           hdist=self.dist(gi))
+            if leg is None:
+                return None
+            lc, la = leg.cells.tolist(), leg.arrivals.tolist()
+            if cells:
+                lc, la = lc[1:], la[1:]
+            else:
+                la[0] = spec.release
+            cells.extend(lc)
+            arrivals.extend(la)
+            goal_idx.append(len(cells) - 1)
+            cur = gi
+            t_from = arrivals[-1]
+            t0 = t_from + s
+        return cells, arrivals, goal_idx
+
+    def shortest_route(self, spec: AgentSpec) -> tuple[list[int], list[int]]:
+        g = self.grid
+        cells = [g.index(*spec.start)]
+        goal_idx = []
+        for goal in spec.goals:
+            gi = g.index(*goal)
+            cells.extend(_descent(self.dist(gi), self.nbr, cells[-1])[1:])
+            goal_idx.append(len(cells) - 1)
+        return cells, goal_idx
+
+    def blockers_on(self, res: Reservations, cells: Sequence[int], me: int) -> list[int]:
+        """AGVs in the way: the last one through the goal, then owners of parked windows on
+        ``cells`` in route order."""
+        out = []
+        goal = int(cells[-1])
+        n = int(res.wc[goal])
+        if n and res.wa[goal, n - 1] != me:
+            out.append(int(res.wa[goal, n - 1]))
+        for c in cells:
+            b = res.parked_owner(int(c))
+            if b >= 0 and b != me and b not in out:
+                out.append(b)
+        return out
+
+    # -- one pass of prioritized planning
+    def run(self, order: list[int], routes) -> tuple[list[AgentSchedule], dict[str, int], dict]:
+        g = self.grid
+        agents = self.inst.agents
+        res = Reservations(g, self.margin)
+        for i, a in enumerate(agents):  # SPEC 8.3: every start reserved until planned
+            res.add(i, np.array([g.index(*a.start)]), np.array([0]), np.array([INF]))
+        out: list[AgentSchedule | None] = [None] * len(agents)
+        stats = {"node": 0, "swap": 0, "crossing": 0, "by_wait": 0, "by_reroute": 0}
+        blockers: dict[int, int] = {}
+        for i in order:
+            spec = agents[i]
+            res.remove_agent(i)
+            sched = AgentSchedule(spec)
+            chosen = None  # (cells, arrivals, goal_idx, how)
+            if self.method == "sipp":
+                base_cells, base_goals = self.shortest_route(spec)
+            else:
+                base_cells, base_goals = routes[i] if routes[i] is not None else (None, None)
+            naive = None
+            if base_cells is not None:
+                mw = _min_wait(len(base_cells), base_goals, spec.services)
+                naive = res.conflicts(*_naive_visits(base_cells, mw, spec.release))
+            if self.method == "sipp":
+                got = self.sipp_agent(res, spec)
+                if got is not None:
+                    cells, arr, gidx = got
+                    moves = sum(1 for k in range(1, len(cells)) if cells[k] != cells[k - 1])
+                    how = "wait" if moves == len(base_cells) - 1 else "reroute"
+                    if how == "wait" and arr[-1] == self.lower_bound(spec):
+                        how = "direct"
+                    chosen = (cells, arr, gidx, how)
+            elif base_cells is not None:
+                chosen = self.itw_agent(res, i, spec, base_cells, base_goals, mw)
+            if chosen is None:
+                sched.status = "failed"
+                route = base_cells if base_cells is not None else self.shortest_route(spec)[0]
+                b = self.blockers_on(res, route, i)
+                if b:
+                    blockers[i] = b[0]
+            else:
+                cells, arr, gidx, how = chosen
+                res.add(i, *_visits(cells, arr))
+                sched.path = _timeline(g, cells, arr)
+                sched.arrivals = _goal_arrivals(arr, gidx)
+                sched.status = "solved"
+                sched.how = how
+                if naive is not None and how != "direct":
+                    n_conf = sum(naive.values())
+                    for k, v in naive.items():
+                        stats[k] += v
+                    stats["by_wait" if how == "wait" else "by_reroute"] += n_conf
+            out[i] = sched
+        return [s for s in out if s is not None], stats, blockers
+
+    def itw_agent(self, res, i, spec, cells, goal_idx, mw):
+        """Steps (1)-(2) of ITW for one AGV; ``None`` if it fails."""
+        g = self.grid
+        arr = chain_schedule(res, np.array(cells), mw, t_from=0, t0=spec.release)
+        budget = len(cells) - 1 + int(mw.sum()) + spec.release
+        cand_wait = None
+        if arr is not None:
+            wait = int(arr[-1]) - budget
+            cand_wait = (cells, arr.tolist(), goal_idx, "direct" if wait == 0 else "wait")
+            if wait <= self.w_max:
+                return cand_wait
+        # (2) wait versus detour
+        if self.reroute == "sipp":
+            got = self.sipp_agent(res, spec)
+            cand_det = None if got is None else (*got, "reroute")
+        else:
+            keep = {g.index(*spec.start), *(g.index(*q) for q in spec.goals)}
+            blocked: set[int] = set()
+            if arr is not None:
+                for k in range(len(cells) - 1):
+                    if arr[k + 1] - arr[k] - 1 > mw[k]:
+                        blocked.add(int(cells[k + 1]))
+            # every cell where another AGV is parked (or waits for its turn at its start)
+            parked = np.nonzero((res.we >= INF).any(axis=1))[0]
+            blocked.update(int(c) for c in parked if res.parked_owner(int(c)) != i)
+            blocked -= keep
+            cand_det = None
+            if blocked:
+                detour_grid = g.with_blocked([g.cell(c) for c in blocked])
+                r = self.router.route(detour_grid, spec)
+                if r is not None:
+                    dcells, dgoals = r
+                    dmw = _min_wait(len(dcells), dgoals, spec.services)
+                    darr = chain_schedule(res, np.array(dcells), dmw, t_from=0, t0=spec.release)
+                    if darr is not None:
+                        cand_det = (dcells, darr.tolist(), dgoals, "reroute")
+        if cand_det is not None and (cand_wait is None or cand_det[1][-1] < cand_wait[1][-1]):
+            return cand_det
+        return cand_wait
+
+    def independent(self, routes) -> list[AgentSchedule]:
+        out = []
+        for spec, r in zip(self.inst.agents, routes, strict=False):
+            s = AgentSchedule(spec, how="independent")
+            if r is not None:
+                cells, gidx = r
+                mw = _min_wait(len(cells), gidx, spec.services)
+                c, t_in, _ = _naive_visits(cells, mw, spec.release)
+                arr = t_in.copy()
+                arr[0] = spec.release
+                s.path = _timeline(self.grid, c, arr)
+                s.arrivals = _goal_arrivals(arr, gidx)
+                s.status = "solved"
+            out.append(s)
+        return out
+
+    def order_of(self, routes) -> list[int]:
+        agents = self.inst.agents
+        n = len(agents)
+        if routes is not None:
+            length = [len(r[0]) if r is not None else 0 for r in routes]
+        else:
+            length = [self.lower_bound(a) for a in agents]
+        if self.order == "given":
+            return list(range(n))
+        if self.order == "longest":
+            return sorted(range(n), key=lambda i: (-length[i], agents[i].release, i))
+        if self.order == "shortest":
+            return sorted(range(n), key=lambda i: (length[i], agents[i].release, i))
+        return sorted(range(n), key=lambda i: (agents[i].release, -length[i], i))
+
+    def solve(self) -> FleetResult:
+        t0 = time.perf_counter()
+        agents = self.inst.agents
+        lbs = [self.lower_bound(a) for a in agents]
+        for a, lb in zip(agents, lbs, strict=False):
+            if lb < 0:
+                raise InputError(f"AGV {a.id}: a goal is unreachable from its start")
+        routes = None
+        if self.router is not None:
+            routes = [self.router.route(self.grid, a) for a in agents]
+        if self.method == "independent":
+            scheds = self.independent(routes)
+            res = FleetResult(self.inst, self.method, scheds, lbs)
+            res.conflicts = find_conflicts([s.path for s in scheds], self.margin)
+            res.conflicts_resolved = {"node": 0, "swap": 0, "crossing": 0, "by_wait": 0,
+                                      "by_reroute": 0}
+            res.planning_time_s = time.perf_counter() - t0
+            return res
+        order = self.order_of(routes)
+        scheds, stats, blockers = self.run(order, routes)
+        swapped = False
+        if blockers and self.priority_swap:
+            new = list(order)
+            for a, b in blockers.items():
+                new.remove(a)
+                new.insert(new.index(b), a)
+            s2, st2, _ = self.run(new, routes)
+            key = (sum(s.solved for s in s2), -sum(s.cost for s in s2 if s.solved))
+            if key > (sum(s.solved for s in scheds), -sum(s.cost for s in scheds if s.solved)):
+                scheds, stats, swapped = s2, st2, True
+        res = FleetResult(self.inst, self.method, scheds, lbs)
+        res.conflicts_resolved = stats
+        res.planning_time_s = time.perf_counter() - t0
+        res.extra = {"priority_swapped": swapped}
+        return res
+
+
+def plan_fleet(
+    instance: FleetInstance,
+    method: str = "itw",
+    *,
+    planner: str = "iaca-adpa",
+    planner_params: dict[str, Any] | None = None,
+    reroute: str = "detour",
+    margin: int = 0,
+    order: str = "release",
+    w_max: int | None = None,
+    priority_swap: bool = True,
+    seed: int = 0,
+) -> FleetResult:
+    """Plan a fleet.
+
+    Parameters
+    ----------
+    instance : FleetInstance
+        Map and AGVs (see :mod:`agvplan.fleet.instance`).
+    method : {"itw", "sipp", "independent"}
+        ITW (SPEC 8.3), prioritized SIPP, or every AGV alone (conflicts reported, not resolved).
+    planner, planner_params
+        The registered spatial planner for ITW / independent routes (default ``iaca-adpa``,
+        SPEC 8.1) and its parameters.
+    reroute : {"detour", "sipp"}
+        ITW step (2): replan with ``planner`` around the blocking cells, or full-grid SIPP.
+    margin : int
+        Safety margin delta (SPEC 8.1); >= 1 forbids following.
+    order : {"release", "longest", "shortest", "given"}
+        Priority order: by release then longest route (SPEC 8.3), longest, shortest, as given.
+    w_max : int, optional
+        Wait above which ITW tries a detour; default ``2 * max(width, height)``.
+    priority_swap : bool
+        Retry once with every failed AGV moved before the AGV parked in its way.
+    seed : int
+        Seed of the run's one generator (the planner seeds are drawn from it).
+
+    Returns
+    -------
+    FleetResult
+        Schedules and metrics; ``.to_dict()`` is the schedule JSON.
+    """
+    return _FleetPlanner(
+        instance, method, planner, dict(planner_params or {}), reroute, margin, order, w_max,
+        priority_swap, seed,
+    ).solve()

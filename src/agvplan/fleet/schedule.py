@@ -1,0 +1,198 @@
+"""Fleet schedules: timed paths, their metrics and the schedule JSON (issue 5, point 7).
+
+A timed path lists the AGV's cell at every step, ``path[t]``; a wait repeats the cell and after
+its last entry the AGV stays at its goal. The JSON has exactly the keys
+``map, connectivity, method, agents, metrics``; each agent is ``{id, start, goal, path}`` (plus
+``goals`` and ``arrivals`` for multi-goal AGVs).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from agvplan.fleet.instance import AgentSpec, FleetInstance
+
+__all__ = [
+    "AgentSchedule",
+    "FleetResult",
+    "SCHEDULE_KEYS",
+    "METRIC_KEYS",
+    "atomic_write_text",
+    "find_conflicts",
+]
+
+SCHEDULE_KEYS = ("map", "connectivity", "method", "agents", "metrics")
+METRIC_KEYS = (
+    "solved", "n_agents", "n_solved", "makespan", "sum_of_costs", "sum_of_costs_lower_bound",
+    "total_wait", "conflicts_resolved", "planning_time_s",
+)
+
+Cell = tuple[int, int]
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and :func:`os.replace`."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+@dataclass
+class AgentSchedule:
+    """The plan of one AGV. ``path`` is empty when it failed; ``arrivals[i]`` is the step at which
+    goal ``i`` is reached (the last one: where it parks)."""
+
+    spec: AgentSpec
+    path: list[Cell] = field(default_factory=list)
+    arrivals: list[int] = field(default_factory=list)
+    status: str = "failed"
+    how: str = ""  # "direct", "wait", "detour", "sipp", "independent"
+
+    @property
+    def solved(self) -> bool:
+        return self.status == "solved"
+
+    @property
+    def cost(self) -> int:
+        """Arrival step at the final goal (the MAPF cost of this AGV)."""
+        return self.arrivals[-1] if self.arrivals else 0
+
+    @property
+    def moves(self) -> int:
+        return sum(1 for a, b in zip(self.path, self.path[1:], strict=False) if a != b)
+
+    @property
+    def waits(self) -> int:
+        """Wait steps that are neither release waiting nor service time."""
+        if not self.solved:
+            return 0
+        return self.cost - self.spec.release - self.moves - sum(self.spec.services[:-1])
+
+
+@dataclass
+class FleetResult:
+    """A fleet plan: one :class:`AgentSchedule` per AGV, the method and the metrics."""
+
+    instance: FleetInstance
+    method: str
+    agents: list[AgentSchedule]
+    lower_bounds: list[int]
+    planning_time_s: float = 0.0
+    conflicts_resolved: dict[str, int] = field(default_factory=dict)
+    conflicts: dict[str, int] | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def solved(self) -> bool:
+        ok = all(a.solved for a in self.agents)
+        if self.conflicts is not None:
+            ok = ok and sum(self.conflicts.values()) == 0
+        return ok
+
+    def metrics(self) -> dict[str, Any]:
+        """The ``metrics`` object of the schedule JSON."""
+        done = [a for a in self.agents if a.solved]
+        m: dict[str, Any] = {
+            "solved": self.solved,
+            "n_agents": len(self.agents),
+            "n_solved": len(done),
+            "makespan": max((a.cost for a in done), default=0),
+            "sum_of_costs": sum(a.cost for a in done),
+            "sum_of_costs_lower_bound": int(sum(self.lower_bounds)),
+            "total_wait": sum(a.waits for a in done),
+            "conflicts_resolved": dict(self.conflicts_resolved),
+            "planning_time_s": round(self.planning_time_s, 6),
+        }
+        if self.conflicts is not None:
+            m["conflicts"] = dict(self.conflicts)
+        m.update(self.extra)
+        return m
+
+    def paths(self) -> list[list[Cell]]:
+        """Timed paths of all AGVs (empty for failed ones)."""
+        return [a.path for a in self.agents]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The schedule JSON (keys :data:`SCHEDULE_KEYS`)."""
+        agents = []
+        for a in self.agents:
+            d: dict[str, Any] = {
+                "id": a.spec.id,
+                "start": list(a.spec.start),
+                "goal": list(a.spec.goal),
+                "path": [list(c) for c in a.path],
+            }
+            if len(a.spec.goals) > 1:
+                d["goals"] = [list(g) for g in a.spec.goals]
+                d["arrivals"] = list(a.arrivals)
+            if not a.solved:
+                d["status"] = a.status
+            agents.append(d)
+        return {
+            "map": self.instance.map_path or self.instance.grid.name,
+            "connectivity": self.instance.grid.connectivity,
+            "method": self.method,
+            "agents": agents,
+            "metrics": self.metrics(),
+        }
+
+    def write_json(self, path: str | Path) -> None:
+        """Write the schedule JSON atomically."""
+        atomic_write_text(path, json.dumps(self.to_dict(), indent=1) + "\n")
+
+
+def find_conflicts(paths: list[list[Cell]], margin: int = 0) -> dict[str, int]:
+    """Pairwise conflicts of timed paths (parked at their ends) by type: node, swap, crossing.
+
+    Used for ``--method independent`` (the "before" picture); empty paths are ignored.
+    """
+    live = [(i, p) for i, p in enumerate(paths) if p]
+    horizon = max((len(p) for _, p in live), default=0) + margin + 1
+
+    def at(p: list[Cell], t: int) -> Cell:
+        return p[min(t, len(p) - 1)]
+
+    node = swap = cross = 0
+    occ: dict[tuple[Cell, int], list[int]] = defaultdict(list)
+    for i, p in live:
+        for t in range(horizon):
+            occ[(at(p, t), t)].append(i)
+    pairs: set[tuple[int, int, Cell]] = set()
+    for (cell, t), agents in occ.items():
+        for dt in range(0, margin + 1):
+            others = agents if dt == 0 else occ.get((cell, t + dt), [])
+            for a in agents:
+                for b in others:
+                    if a < b or (dt > 0 and a != b):
+                        key = (min(a, b), max(a, b), cell)
+                        if key not in pairs:
+                            pairs.add(key)
+                            node += 1
+    moves: dict[tuple[Cell, Cell, int], int] = {}
+    for i, p in live:
+        for t in range(len(p) - 1):
+            if p[t] != p[t + 1]:
+                moves[(p[t], p[t + 1], t)] = i
+    for (u, v, t), a in moves.items():
+        b = moves.get((v, u, t))
+        if b is not None and a < b:
+            swap += 1
+        if u[0] != v[0] and u[1] != v[1]:
+            p1, p2 = (v[0], u[1]), (u[0], v[1])
+            for b in (moves.get((p1, p2, t)), moves.get((p2, p1, t))):
+                if b is not None and a < b:
+                    cross += 1
+    return {"node": node, "swap": swap, "crossing": cross}

@@ -1,0 +1,339 @@
+"""Safe-interval path planning (SIPP) against the reservation table, and its chain version.
+
+A *safe interval* of a cell is a maximal time range free of every reserved window widened by the
+margin ``delta``; the gap ``j`` of cell ``c`` lies between its windows ``j - 1`` and ``j``. Both
+searches work on states ``(cell or chain index, gap)`` with the earliest arrival time as label
+(Phillips & Likhachev 2011), and respect the node, swap and diagonal-crossing constraints of
+SPEC 8.2 (the edge constraints are checked for every departure time, not only vertex intervals).
+
+* :func:`sipp_leg` — full-grid SIPP (A* on states, exact step-distance heuristic).
+* :func:`chain_schedule` — EARLIEST-SCHEDULE-ON-CHAIN of SPEC 8.3: the same search restricted to
+  a fixed route ``P[0..n]``, i.e. the exact waiting adjustment of ITW.
+
+Time model: one move or one wait takes one step (SPEC 1.2).
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from agvplan.fleet.reservations import INF, Reservations, edge_conflict
+from agvplan.grid import GridMap
+
+__all__ = ["step_distances", "sipp_leg", "chain_schedule", "LegResult"]
+
+
+@nb.njit(cache=True)
+def heap_push(keys, items, size, key, item):  # pragma: no cover - compiled
+    """Push onto a binary min-heap held in growable parallel arrays; returns the arrays."""
+    n = size[0]
+    if n == keys.shape[0]:
+        k2 = np.empty(2 * n + 64, np.float64)
+        i2 = np.empty(2 * n + 64, np.int64)
+        k2[:n] = keys[:n]
+        i2[:n] = items[:n]
+        keys, items = k2, i2
+    i = n
+    while i > 0:
+        p = (i - 1) // 2
+        if keys[p] <= key:
+            break
+        keys[i] = keys[p]
+        items[i] = items[p]
+        i = p
+    keys[i] = key
+    items[i] = item
+    size[0] = n + 1
+    return keys, items
+
+
+@nb.njit(cache=True)
+def heap_pop(keys, items, size):  # pragma: no cover - compiled
+    """Pop the smallest ``(key, item)``; the heap must not be empty."""
+    top_k, top_i = keys[0], items[0]
+    n = size[0] - 1
+    size[0] = n
+    if n == 0:
+        return top_k, top_i
+    key, item = keys[n], items[n]
+    i = 0
+    while True:
+        c = 2 * i + 1
+        if c >= n:
+            break
+        if c + 1 < n and keys[c + 1] < keys[c]:
+            c = c + 1
+        if keys[c] >= key:
+            break
+        keys[i] = keys[c]
+        items[i] = items[c]
+        i = c
+    keys[i] = key
+    items[i] = item
+    return top_k, top_i
+
+
+@nb.njit(cache=True)
+def _bfs(nbr, goal):  # pragma: no cover - compiled
+    n = nbr.shape[0]
+    dist = np.full(n, -1, np.int64)
+    queue = np.empty(n, np.int64)
+    dist[goal] = 0
+    queue[0] = goal
+    head, tail = 0, 1
+    while head < tail:
+        u = queue[head]
+        head += 1
+        for d in range(8):
+            v = nbr[u, d]
+            if v >= 0 and dist[v] < 0:
+                dist[v] = dist[u] + 1
+                queue[tail] = v
+                tail += 1
+    return dist
+
+
+def step_distances(grid: GridMap, goal: tuple[int, int]) -> np.ndarray:
+    """Fewest steps from every cell to ``goal`` (moves are symmetric; -1 = unreachable)."""
+    return _bfs(grid.neighbor_table(), grid.index(*goal))
+
+
+@nb.njit(cache=True)
+def _gap(ws, we, wc, delta, c, j):  # pragma: no cover - compiled
+    lo = 0 if j == 0 else we[c, j - 1] + delta + 1
+    hi = INF if j == wc[c] else ws[c, j] - delta - 1
+    return lo, hi
+
+
+@nb.njit(cache=True)
+def _sipp_kernel(nbr, ws, we, wa, wc, width, delta, start, t_from, t0, goal, service, final,
+                 hdist, max_expand):  # pragma: no cover - compiled
+    """SIPP from ``start`` (occupied since ``t_from``, departing no earlier than ``t0``).
+
+    Goal: ``goal`` in the last (infinite) gap if ``final``, else a gap with room for
+    ``service`` steps after arrival. Returns (cells, arrivals) of the visited states.
+    """
+    n = nbr.shape[0]
+    off = np.empty(n + 1, np.int64)
+    off[0] = 0
+    for c in range(n):
+        off[c + 1] = off[c] + wc[c] + 1
+    ns = off[n]
+    g = np.full(ns, INF + INF, np.int64)
+    parent = np.full(ns, -1, np.int64)
+    closed = np.zeros(ns, np.bool_)
+    scell = np.empty(ns, np.int64)
+    keys = np.empty(1024, np.float64)
+    items = np.empty(1024, np.int64)
+    size = np.zeros(1, np.int64)
+    # start state: the gap holding [t_from, t0]
+    found = -1
+    for j in range(wc[start] + 1):
+        lo, hi = _gap(ws, we, wc, delta, start, j)
+        if lo <= t_from and hi >= t0:
+            found = off[start] + j
+            break
+    if found < 0 or hdist[start] < 0:
+        return np.empty(0, np.int64), np.empty(0, np.int64)
+    g[found] = t0
+    scell[found] = start
+    keys, items = heap_push(keys, items, size, float(t0 + hdist[start]), found)
+    goal_state = -1
+    expanded = 0
+    while size[0] > 0:
+        _, s = heap_pop(keys, items, size)
+        if closed[s]:
+            continue
+        closed[s] = True
+        c = scell[s]
+        j = s - off[c]
+        t = g[s]
+        lo, hi = _gap(ws, we, wc, delta, c, j)
+        if c == goal:
+            if final:
+                if j == wc[c]:
+                    goal_state = s
+                    break
+            elif hi - t >= service:
+                goal_state = s
+                break
+        expanded += 1
+        if expanded > max_expand:
+            break
+        for d in range(8):
+            c2 = nbr[c, d]
+            if c2 < 0 or hdist[c2] < 0:
+                continue
+            for j2 in range(wc[c2] + 1):
+                lo2, hi2 = _gap(ws, we, wc, delta, c2, j2)
+                if lo2 > hi2 or hi2 < t + 1:
+                    continue
+                if lo2 > hi + 1:
+                    break
+                s2 = off[c2] + j2
+                if closed[s2]:
+                    continue
+                arr = max(t + 1, lo2)
+                last = min(hi + 1, hi2)
+                while arr <= last and edge_conflict(ws, we, wa, wc, width, c, c2, arr - 1) != 0:
+                    arr += 1
+                if arr > last:
+                    continue
+                if arr < g[s2]:
+                    g[s2] = arr
+                    parent[s2] = s
+                    scell[s2] = c2
+                    f = arr + hdist[c2]
+                    keys, items = heap_push(keys, items, size, f - 1e-7 * arr, s2)
+    if goal_state < 0:
+        return np.empty(0, np.int64), np.empty(0, np.int64)
+    count = 0
+    s = goal_state
+    while s >= 0:
+        count += 1
+        s = parent[s]
+    cells = np.empty(count, np.int64)
+    arrivals = np.empty(count, np.int64)
+    s = goal_state
+    for i in range(count - 1, -1, -1):
+        cells[i] = scell[s]
+        arrivals[i] = g[s]
+        s = parent[s]
+    return cells, arrivals
+
+
+@nb.njit(cache=True)
+def _chain_kernel(chain, min_wait, ws, we, wa, wc, width, delta, t_from, t0):  # pragma: no cover
+    """EARLIEST-SCHEDULE-ON-CHAIN (SPEC 8.3) on the route ``chain``; returns arrivals or []."""
+    m = chain.shape[0]
+    off = np.empty(m + 1, np.int64)
+    off[0] = 0
+    for k in range(m):
+        off[k + 1] = off[k] + wc[chain[k]] + 1
+    ns = off[m]
+    g = np.full(ns, INF + INF, np.int64)
+    parent = np.full(ns, -1, np.int64)
+    closed = np.zeros(ns, np.bool_)
+    sidx = np.empty(ns, np.int64)
+    keys = np.empty(256, np.float64)
+    items = np.empty(256, np.int64)
+    size = np.zeros(1, np.int64)
+    c0 = chain[0]
+    found = -1
+    for j in range(wc[c0] + 1):
+        lo, hi = _gap(ws, we, wc, delta, c0, j)
+        if lo <= t_from and hi >= t0:
+            found = j
+            break
+    if found < 0:
+        return np.empty(0, np.int64)
+    g[found] = t0
+    sidx[found] = 0
+    keys, items = heap_push(keys, items, size, float(t0), found)
+    goal_state = -1
+    while size[0] > 0:
+        _, s = heap_pop(keys, items, size)
+        if closed[s]:
+            continue
+        closed[s] = True
+        k = sidx[s]
+        c = chain[k]
+        j = s - off[k]
+        t = g[s]
+        lo, hi = _gap(ws, we, wc, delta, c, j)
+        if k == m - 1:
+            if j == wc[c]:
+                goal_state = s
+                break
+            continue
+        c2 = chain[k + 1]
+        tdep = t + min_wait[k]
+        if tdep > hi:
+            continue
+        for j2 in range(wc[c2] + 1):
+            lo2, hi2 = _gap(ws, we, wc, delta, c2, j2)
+            if lo2 > hi2 or hi2 < tdep + 1:
+                continue
+            if lo2 > hi + 1:
+                break
+            s2 = off[k + 1] + j2
+            if closed[s2]:
+                continue
+            arr = max(tdep + 1, lo2)
+            last = min(hi + 1, hi2)
+            while arr <= last and edge_conflict(ws, we, wa, wc, width, c, c2, arr - 1) != 0:
+                arr += 1
+            if arr > last:
+                continue
+            if arr < g[s2]:
+                g[s2] = arr
+                parent[s2] = s
+                sidx[s2] = k + 1
+                keys, items = heap_push(keys, items, size, float(arr), s2)
+    if goal_state < 0:
+        return np.empty(0, np.int64)
+    arrivals = np.empty(m, np.int64)
+    s = goal_state
+    for i in range(m - 1, -1, -1):
+        arrivals[i] = g[s]
+        s = parent[s]
+    return arrivals
+
+
+class LegResult:
+    """A timed route: flat ``cells`` and their ``arrivals`` (the AGV waits at ``cells[i]`` until
+    ``arrivals[i+1] - 1``)."""
+
+    __slots__ = ("cells", "arrivals")
+
+    def __init__(self, cells: np.ndarray, arrivals: np.ndarray) -> None:
+        self.cells = cells
+        self.arrivals = arrivals
+
+
+def sipp_leg(
+    res: Reservations,
+    start: int,
+    goal: int,
+    *,
+    t_from: int,
+    t0: int,
+    service: int = 0,
+    final: bool = True,
+    hdist: np.ndarray | None = None,
+    max_expand: int = 2_000_000,
+) -> LegResult | None:
+    """Earliest-arrival SIPP route from flat cell ``start`` to ``goal`` against ``res``.
+
+    The AGV is at ``start`` from ``t_from`` and may leave at ``t0`` or later. With ``final`` the
+    goal must be reached in its last safe interval (the AGV parks there for ever); otherwise
+    there must be room to stay ``service`` steps. ``None`` when no such route exists.
+    """
+    grid = res.grid
+    if hdist is None:
+        hdist = step_distances(grid, grid.cell(goal))
+    cells, arrivals = _sipp_kernel(
+        grid.neighbor_table(), *res.arrays, res.width, res.margin, int(start), int(t_from),
+        int(t0), int(goal), int(service), bool(final), hdist, int(max_expand),
+    )
+    if cells.shape[0] == 0:
+        return None
+    return LegResult(cells, arrivals)
+
+
+def chain_schedule(
+    res: Reservations, chain: np.ndarray, min_wait: np.ndarray, *, t_from: int, t0: int
+) -> np.ndarray | None:
+    """EARLIEST-SCHEDULE-ON-CHAIN (SPEC 8.3): earliest arrival times along the fixed route.
+
+    ``chain`` are flat cells (consecutive cells adjacent), ``min_wait[k]`` the least stay at
+    ``chain[k]`` (service times at intermediate goals). Returns the arrival time at every index,
+    with the minimal waits (``arrivals[k+1] - arrivals[k] - 1``), or ``None`` if no schedule on
+    this route ends parked at the last cell.
+    """
+    arr = _chain_kernel(
+        np.ascontiguousarray(chain, np.int64), np.ascontiguousarray(min_wait, np.int64),
+        *res.arrays, res.width, res.margin, int(t_from), int(t0),
+    )
+    return None if arr.shape[0] == 0 else arr
