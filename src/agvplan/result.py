@@ -84,6 +84,9 @@ class PlanResult:
         default_factory=lambda: {"iteration_best": [], "best_so_far": [], "mean": [],
                                  "arrival_rate": []}
     )
+    #: Keys beyond :data:`JSON_KEYS`, present only when an option asks for them
+    #: (``smooth_path``: ``unsmoothed_length``, ``unsmoothed_turns``).
+    extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def solved(self) -> bool:
@@ -114,4 +117,5 @@ class PlanResult:
             "runtime_s": float(self.runtime_s),
             "ant_steps": int(self.ant_steps),
             "history": {k: [_clean(v) for v in vals] for k, vals in self.history.items()},
+            **self.extra,
         }

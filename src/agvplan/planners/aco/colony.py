@@ -39,6 +39,11 @@ class ColonyParams(BaseModel):
     time_limit: float | None = Field(
         None, gt=0, description="stop after this many seconds (checked once per iteration)"
     )
+    smooth_path: bool = Field(
+        False,
+        description="post-process the best path with greedy shortcuts (not in the paper; the "
+        "JSON then also reports unsmoothed_length and unsmoothed_turns)",
+    )
     max_ant_steps: int | None = Field(
         None,
         ge=1,
@@ -210,5 +215,12 @@ class Colony(Planner):
             result.status = Status.TIMEOUT
             return result
         result.status = Status.SOLVED
+        if p.smooth_path:
+            result.extra["unsmoothed_length"] = float(best_len)
+            result.extra["unsmoothed_turns"] = metrics.turns([grid.cell(int(c)) for c in path])
+            path = path.copy()
+            pos = np.full(grid.n_cells, -1, np.int64)
+            n = engine.smooth(path, len(path), nbr, grid.width, DIR_COSTS, grid.connectivity == 8, pos)
+            path = path[:n]
         result.path = [grid.cell(int(c)) for c in path]
         return result

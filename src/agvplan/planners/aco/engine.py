@@ -17,7 +17,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["IOPT", "FOPT", "run_colony"]
+__all__ = ["IOPT", "FOPT", "run_colony", "smooth"]
 
 # Integer options (index into ``iopt``).
 I_ANTS = 0
@@ -283,7 +283,9 @@ def _taut_pass(path, n, nbr, width, costs, eight, pos):  # pragma: no cover - co
 
 
 @nb.njit(cache=True)
-def _local_search(path, n, nbr, width, costs, eight, pos):  # pragma: no cover - compiled
+def smooth(path, n, nbr, width, costs, eight, pos):  # pragma: no cover - compiled
+    """Greedy shortcuts of ``path[:n]`` in place: corner shortcuts, then two-segment taut
+    shortcuts until nothing improves. Returns the new node count (``pos``: all -1, n_cells)."""
     n = _shortcut_corners(path, n, nbr, width, pos)
     for _ in range(4):
         n, improved = _taut_pass(path, n, nbr, width, costs, eight, pos)
@@ -729,7 +731,7 @@ def run_colony(
 
         # ---------------------------------------------------------------- iteration bookkeeping
         if ib_n > 0 and local_search:
-            ib_n = _local_search(ib_path, ib_n, nbr, width, costs, eight, pos)
+            ib_n = smooth(ib_path, ib_n, nbr, width, costs, eight, pos)
             _fill_dirs(ib_path, ib_n, width, ib_dir)
             ib_len = 0.0
             for q in range(1, ib_n):
