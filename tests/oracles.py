@@ -178,12 +178,14 @@ def turns(path: Sequence[Cell]) -> int:
 
 
 def turning_angle(path: Sequence[Cell]) -> float:
-    """SPEC 9: total absolute turning angle in degrees, from the dot product of the moves."""
+    """SPEC 9: total absolute turning angle in degrees, from the cross and dot products of the
+    consecutive moves (``atan2(|u x v|, u . v)`` is exact for parallel moves)."""
     total = 0.0
     m = moves(path)
     for u, v in zip(m, m[1:], strict=False):
-        cos = (u[0] * v[0] + u[1] * v[1]) / (math.hypot(*u) * math.hypot(*v))
-        total += math.degrees(math.acos(max(-1.0, min(1.0, cos))))
+        cross = u[0] * v[1] - u[1] * v[0]
+        dot = u[0] * v[0] + u[1] * v[1]
+        total += math.degrees(math.atan2(abs(cross), dot))
     return total
 
 
