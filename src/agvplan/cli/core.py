@@ -16,7 +16,9 @@ import typing
 from pathlib import Path
 from typing import Annotated, Any
 
+import click
 import typer
+from typer.core import TyperCommand
 
 from agvplan.api import algorithms, builtin_map, builtin_maps, load_map
 from agvplan.errors import InputError
@@ -25,6 +27,7 @@ from agvplan.planners.base import get_planner, make_planner
 from agvplan.result import PlanResult, Status
 
 __all__ = [
+    "OneLineErrorCommand",
     "parse_cell",
     "parse_rows",
     "parse_set",
@@ -33,6 +36,40 @@ __all__ = [
     "resolve_map",
     "write_text_atomic",
 ]
+
+# ---------------------------------------------------------------------------- usage errors
+
+try:  # typer >= 0.2x vendors its own click; its exceptions are not click's
+    from typer._click import exceptions as _click_exc
+except ImportError:  # pragma: no cover - typer on top of the click package
+    import click.exceptions as _click_exc
+
+_USAGE_ERRORS: tuple[type[Exception], ...] = tuple(
+    {_click_exc.UsageError, click.exceptions.UsageError}
+)
+_NO_ARGS: tuple[type[Exception], ...] = tuple(
+    e for e in (getattr(_click_exc, "NoArgsIsHelpError", None),
+                getattr(click.exceptions, "NoArgsIsHelpError", None)) if e is not None
+)
+
+
+class OneLineErrorCommand(TyperCommand):
+    """A typer command whose usage errors (unknown option, missing or malformed value) raise
+    :class:`InputError`, so :func:`agvplan.cli.main` prints one line and exits with code 2.
+    Without arguments it prints its help and exits with 0."""
+
+    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        try:
+            return super().parse_args(ctx, args)
+        except Exception as exc:
+            if _NO_ARGS and isinstance(exc, _NO_ARGS):
+                typer.echo(ctx.get_help())
+                raise typer.Exit(0) from None
+            if isinstance(exc, _USAGE_ERRORS):
+                msg = " ".join(exc.format_message().split())
+                raise InputError(f"{msg} (see '{ctx.command_path} --help')") from None
+            raise
+
 
 # ---------------------------------------------------------------------------- parsing helpers
 
@@ -547,6 +584,6 @@ def algos_command(
 
 def register(app: typer.Typer) -> None:
     """Add ``plan``, ``scen`` and ``algos`` to the ``agvplan`` app."""
-    app.command("plan", no_args_is_help=True)(plan_command)
-    app.command("scen", no_args_is_help=True)(scen_command)
-    app.command("algos")(algos_command)
+    app.command("plan", cls=OneLineErrorCommand, no_args_is_help=True)(plan_command)
+    app.command("scen", cls=OneLineErrorCommand, no_args_is_help=True)(scen_command)
+    app.command("algos", cls=OneLineErrorCommand)(algos_command)

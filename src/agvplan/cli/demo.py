@@ -135,4 +135,6 @@ def demo_command(
 
 def register(app: typer.Typer) -> None:
     """Add ``demo`` to the ``agvplan`` app."""
-    app.command("demo")(demo_command)
+    from agvplan.cli.core import OneLineErrorCommand
+
+    app.command("demo", cls=OneLineErrorCommand)(demo_command)
