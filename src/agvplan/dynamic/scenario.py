@@ -1,0 +1,262 @@
+"""Scenario files (YAML, validated with pydantic; issue 4 item 5).
+
+Example::
+
+    name: forklift-crossing            # optional; default: the file's stem
+    map: ../maps/classic_20x20.txt     # path relative to this file; or `builtin: classic`;
+                                       # or `grid:` rows of 0/1 (strings or lists)
+    connectivity: 8
+    corner_cutting: false
+    agv: {start: [0, 1], goal: [18, 19]}
+    planner: {algorithm: iaca-adpa, seed: 0, params: {ants: 30, iterations: 30}, replan: planner}
+    window: {radius: 3, horizon: 3, side_wait_limit: 6, cautious: true}
+    pso: {particles: 30, iterations: 50}
+    obstacles:
+      - {id: forklift, start: [10, 3], velocity: [0, 1], appear: 2}
+      - {id: walker, waypoints: [[5, 8], [6, 8], [7, 8]], appear: 6}
+    seed: 0
+    max_steps: 120                     # optional; default 4 |P|
+
+Errors (unknown keys, obstacles on static obstacles or off the map, velocities outside
+{-1, 0, 1}, waypoints that jump, duplicate ids) raise :class:`~agvplan.errors.InputError` with
+one line naming the file and the field.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from agvplan.dynamic.obstacles import Obstacle
+from agvplan.dynamic.simulate import DEFAULT_PLANNER, SimResult, simulate
+from agvplan.errors import InputError
+from agvplan.grid import GridMap
+from agvplan.planners.pso import PSOParams
+
+__all__ = ["Scenario", "ScenarioSpec", "load_scenario", "parse_scenario", "dump_scenario"]
+
+Pair = tuple[int, int]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class AGVSpec(_Strict):
+    start: Pair
+    goal: Pair
+
+
+class PlannerSpec(_Strict):
+    algorithm: str = DEFAULT_PLANNER
+    seed: int = Field(0, ge=0)
+    params: dict[str, Any] | None = None
+    replan: Literal["planner", "astar"] = "planner"
+
+
+class WindowSpec(_Strict):
+    radius: int = Field(3, ge=1, le=50)
+    horizon: int | None = Field(None, ge=1, le=100)
+    side_wait_limit: int | None = Field(None, ge=0, le=1000)
+    cautious: bool = True
+
+
+class ObstacleSpec(_Strict):
+    id: str = Field(min_length=1)
+    appear: int = Field(0, ge=0)
+    start: Pair | None = None
+    velocity: Pair | None = None
+    waypoints: list[Pair] | None = None
+
+    @model_validator(mode="after")
+    def _shape(self) -> ObstacleSpec:
+        if self.waypoints is not None:
+            if self.start is not None or self.velocity is not None:
+                raise ValueError("give either waypoints or start + velocity, not both")
+            if not self.waypoints:
+                raise ValueError("waypoints must not be empty")
+            for k in range(1, len(self.waypoints)):
+                (x0, y0), (x1, y1) = self.waypoints[k - 1], self.waypoints[k]
+                if max(abs(x1 - x0), abs(y1 - y0)) > 1:
+                    raise ValueError(
+                        f"waypoints jump from {[x0, y0]} to {[x1, y1]} (index {k}); "
+                        "consecutive waypoints must be at most one king move apart")
+        else:
+            if self.start is None or self.velocity is None:
+                raise ValueError("needs waypoints, or start and velocity")
+            if any(c not in (-1, 0, 1) for c in self.velocity):
+                raise ValueError(
+                    f"velocity {list(self.velocity)} out of range: dx, dy must be -1, 0 or 1")
+        return self
+
+
+class ScenarioSpec(_Strict):
+    """The YAML document."""
+
+    name: str | None = None
+    description: str | None = None
+    map: str | None = None
+    builtin: str | None = None
+    grid: list[str | list[int]] | None = None
+    connectivity: Literal[4, 8] = 8
+    corner_cutting: bool = False
+    agv: AGVSpec
+    planner: PlannerSpec = PlannerSpec()
+    window: WindowSpec = WindowSpec()
+    pso: PSOParams = PSOParams()
+    obstacles: list[ObstacleSpec] = []
+    seed: int = Field(0, ge=0)
+    max_steps: int | None = Field(None, ge=1, le=100000)
+
+    @model_validator(mode="after")
+    def _one_map(self) -> ScenarioSpec:
+        given = [k for k in ("map", "builtin", "grid") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError("give exactly one of map:, builtin: or grid:")
+        return self
+
+
+class Scenario:
+    """A validated scenario bound to its map."""
+
+    def __init__(self, spec: ScenarioSpec, grid: GridMap, name: str, source: str) -> None:
+        self.spec = spec
+        self.grid = grid
+        self.name = name
+        self.source = source
+        self.start: Pair = tuple(spec.agv.start)
+        self.goal: Pair = tuple(spec.agv.goal)
+        self.obstacles = [
+            Obstacle(id=o.id, appear=o.appear,
+                     waypoints=None if o.waypoints is None else tuple(map(tuple, o.waypoints)),
+                     start=None if o.start is None else tuple(o.start),
+                     velocity=(0, 0) if o.velocity is None else tuple(o.velocity))
+            for o in spec.obstacles
+        ]
+
+    def run(self, seed: int | None = None, record: bool = False) -> SimResult:
+        """Simulate (``seed`` overrides the scenario's run seed)."""
+        s = self.spec
+        return simulate(
+            self.grid, self.start, self.goal, self.obstacles, name=self.name,
+            algorithm=s.planner.algorithm, planner_params=s.planner.params,
+            planner_seed=s.planner.seed, replan=s.planner.replan, radius=s.window.radius,
+            horizon=s.window.horizon, side_wait_limit=s.window.side_wait_limit, pso=s.pso,
+            cautious=s.window.cautious, max_steps=s.max_steps,
+            seed=s.seed if seed is None else seed, record=record,
+            scenario_info={"source": self.source},
+        )
+
+
+def _loc(err: dict) -> str:
+    return ".".join(str(p) for p in err.get("loc", ()) if not str(p).startswith("function-")) or "?"
+
+
+def _grid_from_rows(rows: list, where: str) -> np.ndarray:
+    out = []
+    for i, r in enumerate(rows):
+        vals = [int(c) for c in r.split()] if isinstance(r, str) and " " in r.strip() else (
+            [int(c) for c in r] if isinstance(r, str) else list(r))
+        if any(v not in (0, 1) for v in vals):
+            raise InputError(f"{where}: grid row {i} must contain only 0 and 1")
+        out.append(vals)
+    if len({len(r) for r in out}) != 1:
+        raise InputError(f"{where}: grid rows have different lengths")
+    return np.array(out, dtype=bool)
+
+
+def parse_scenario(data: Any, where: str = "scenario", base: Path | None = None,
+                   default_name: str = "scenario") -> Scenario:
+    """Validate a scenario document (a dict) and load its map."""
+    if not isinstance(data, dict):
+        raise InputError(f"{where}: expected a mapping at the top level")
+    try:
+        spec = ScenarioSpec(**data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        if err.get("type") == "extra_forbidden":
+            raise InputError(f"{where}: unknown key {_loc(err)!r}") from None
+        msg = err.get("msg", "invalid").removeprefix("Value error, ")
+        raise InputError(f"{where}: {_loc(err)}: {msg}") from None
+    except TypeError as exc:
+        raise InputError(f"{where}: {exc}") from None
+    moves = {"connectivity": spec.connectivity, "corner_cutting": spec.corner_cutting}
+    if spec.map is not None:
+        from agvplan.io.maps import load_map
+
+        p = Path(spec.map)
+        if not p.is_absolute() and base is not None:
+            p = base / p
+        grid = load_map(p, **moves)
+    elif spec.builtin is not None:
+        from agvplan.api import builtin_map
+
+        grid = builtin_map(spec.builtin, **moves)
+    else:
+        grid = GridMap(_grid_from_rows(spec.grid or [], where), "grid", **moves)
+    name = spec.name or default_name
+    try:
+        grid.check_cell(spec.agv.start, "agv.start")
+        grid.check_cell(spec.agv.goal, "agv.goal")
+    except InputError as exc:
+        raise InputError(f"{where}: {exc}") from None
+    seen = set()
+    for i, o in enumerate(spec.obstacles):
+        if o.id in seen:
+            raise InputError(f"{where}: obstacles.{i}: duplicate id {o.id!r}")
+        seen.add(o.id)
+        cells = o.waypoints if o.waypoints is not None else [o.start]
+        for k, c in enumerate(cells):
+            what = f"obstacles.{i} ({o.id})" + (f" waypoint {k}" if o.waypoints else " start")
+            if not grid.in_bounds(*c):
+                raise InputError(f"{where}: {what} {list(c)} is outside the "
+                                 f"{grid.width}x{grid.height} map")
+            if grid.blocked[c[1], c[0]]:
+                raise InputError(f"{where}: {what} {list(c)} is on a static obstacle")
+        if o.waypoints:
+            for k in range(1, len(o.waypoints)):
+                (x0, y0), (x1, y1) = o.waypoints[k - 1], o.waypoints[k]
+                if x0 != x1 and y0 != y1 and (grid.blocked[y0, x1] or grid.blocked[y1, x0]):
+                    raise InputError(f"{where}: obstacles.{i} ({o.id}) waypoint {k} cuts a "
+                                     "blocked corner")
+    return Scenario(spec, grid, name, where)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario YAML file."""
+    p = Path(path)
+    if not p.exists():
+        raise InputError(f"scenario file not found: {p}")
+    if p.is_dir():
+        raise InputError(f"scenario path is a directory: {p}")
+    try:
+        data = yaml.safe_load(p.read_text(encoding="utf-8"))
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        line = f" line {mark.line + 1}" if mark is not None else ""
+        raise InputError(f"{p}:{line} invalid YAML") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{p}: not a text file") from None
+    return parse_scenario(data, str(p), p.parent, p.stem)
+
+
+def dump_scenario(data: dict[str, Any], path: str | Path) -> None:
+    """Write a scenario document atomically (flow style for short lists)."""
+    p = Path(path)
+    tmp = p.with_suffix(p.suffix + ".tmp")
+
+    class _Dumper(yaml.SafeDumper):
+        pass
+
+    def _list(dumper, seq):
+        flow = all(not isinstance(v, (dict, list)) for v in seq) or all(
+            isinstance(v, list) and all(not isinstance(x, (dict, list)) for x in v) for v in seq)
+        return dumper.represent_sequence("tag:yaml.org,2002:seq", seq, flow_style=flow)
+
+    _Dumper.add_representer(list, _list)
+    tmp.write_text(yaml.dump(data, Dumper=_Dumper, sort_keys=False), encoding="utf-8")
+    tmp.replace(p)

@@ -1,0 +1,275 @@
+"""Discrete-time simulator of one AGV among moving obstacles (SPEC 7.1, issue 4 item 4).
+
+The AGV plans its global path with a registered planner (IACA-ADPA by default), then at every
+step lets the :class:`~agvplan.dynamic.window.ScrollWindow` decide (continue, wait, PSO local
+re-plan, block-and-bypass, global re-plan, step aside); the obstacles move by their rules; actual
+collisions (vertex, swap, diagonal crossing) are counted. The result holds the trajectory, every
+event and the metrics; :meth:`SimResult.to_dict` is the ``trajectory.json`` document.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from agvplan import metrics as _metrics
+from agvplan.dynamic.obstacles import Obstacle, obstacle_tracks
+from agvplan.dynamic.window import EVENT_KINDS, ScrollWindow, edge_conflict
+from agvplan.errors import InputError
+from agvplan.grid import GridMap
+from agvplan.planners.astar import astar
+from agvplan.planners.base import make_planner
+from agvplan.planners.pso import PSOParams
+
+__all__ = ["TRAJECTORY_KEYS", "SimResult", "StepRecord", "global_plan", "simulate"]
+
+Cell = tuple[int, int]
+
+#: Keys of ``trajectory.json``, in order (issue 4, item 6).
+TRAJECTORY_KEYS = ("scenario", "reached", "steps", "collisions", "agv", "obstacles", "events",
+                   "metrics")
+
+#: Default global planner settings: IACA-ADPA with a modest colony (speed).
+DEFAULT_PLANNER = "iaca-adpa"
+DEFAULT_PLANNER_PARAMS: dict[str, Any] = {"ants": 30, "iterations": 30}
+
+
+@dataclass
+class StepRecord:
+    """What the window saw and decided at step ``t`` (for animations and figures)."""
+
+    t: int
+    agv: Cell
+    label: str
+    bounds: tuple[int, int, int, int]
+    predicted: dict[str, list[Cell]]
+    route: list[Cell]
+
+
+@dataclass
+class SimResult:
+    """One simulated run; :meth:`to_dict` gives the ``trajectory.json`` document."""
+
+    scenario: dict[str, Any]
+    reached: bool
+    agv: list[Cell]
+    obstacles: dict[str, list[Cell | None]]
+    events: list[dict[str, Any]]
+    metrics: dict[str, Any]
+    collision_log: list[dict[str, Any]]
+    global_path: list[Cell]
+    records: list[StepRecord] = field(default_factory=list)
+
+    @property
+    def steps(self) -> int:
+        """Number of simulated steps T (the AGV list has T + 1 entries)."""
+        return len(self.agv) - 1
+
+    @property
+    def collisions(self) -> int:
+        """Number of actual collisions."""
+        return len(self.collision_log)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``trajectory.json`` document (keys :data:`TRAJECTORY_KEYS`)."""
+        return {
+            "scenario": self.scenario,
+            "reached": bool(self.reached),
+            "steps": self.steps,
+            "collisions": self.collisions,
+            "agv": [[int(x), int(y)] for x, y in self.agv],
+            "obstacles": {
+                oid: [None if c is None else [int(c[0]), int(c[1])] for c in cells]
+                for oid, cells in self.obstacles.items()
+            },
+            "events": self.events,
+            "metrics": self.metrics,
+        }
+
+
+def global_plan(
+    grid: GridMap,
+    start: Cell,
+    goal: Cell,
+    algorithm: str = DEFAULT_PLANNER,
+    params: dict[str, Any] | None = None,
+    seed: int = 0,
+) -> list[Cell] | None:
+    """The reference path P from the global planner (``None`` if it finds none)."""
+    if algorithm == "astar":
+        return astar(grid, start, goal)[0]
+    p = DEFAULT_PLANNER_PARAMS if params is None and algorithm == DEFAULT_PLANNER else params
+    res = make_planner(algorithm, **(p or {})).plan(grid, start, goal, seed=seed)
+    return list(res.path) if res.solved else None
+
+
+def _replanner(grid, goal, algorithm, params, mode, rng):
+    """The global re-planner of SPEC 7.3 item 2 (the scenario's planner, or A* for speed)."""
+
+    def replan(cell: Cell, blocked: set[Cell]) -> list[Cell] | None:
+        g2 = grid.with_blocked(blocked)
+        if mode == "astar" or algorithm == "astar":
+            return astar(g2, cell, goal)[0]
+        return global_plan(g2, cell, goal, algorithm, params, int(rng.integers(0, 2**31 - 1)))
+
+    return replan
+
+
+def _length(cells: Sequence[Cell]) -> float:
+    return _metrics.path_length(list(cells)) if len(cells) > 1 else 0.0
+
+
+def simulate(
+    grid: GridMap,
+    start: Cell,
+    goal: Cell,
+    obstacles: Sequence[Obstacle],
+    *,
+    name: str = "scenario",
+    algorithm: str = DEFAULT_PLANNER,
+    planner_params: dict[str, Any] | None = None,
+    planner_seed: int = 0,
+    replan: str = "planner",
+    global_path: Sequence[Cell] | None = None,
+    radius: int = 3,
+    horizon: int | None = None,
+    side_wait_limit: int | None = None,
+    pso: PSOParams | None = None,
+    cautious: bool = True,
+    max_steps: int | None = None,
+    seed: int = 0,
+    record: bool = False,
+    scenario_info: dict[str, Any] | None = None,
+) -> SimResult:
+    """Run the AGV from ``start`` to ``goal`` among ``obstacles`` (SPEC 7.1).
+
+    Parameters
+    ----------
+    grid : GridMap
+    start, goal : (x, y)
+    obstacles : sequence of Obstacle
+    algorithm, planner_params, planner_seed
+        Global planner for P (and for re-planning unless ``replan="astar"``).
+    replan : {"planner", "astar"}
+        Global re-planning with the scenario's planner (default) or exact A* (SPEC 7.3 option).
+    global_path : sequence of cells, optional
+        Use this P instead of planning it.
+    radius, horizon, side_wait_limit, pso, cautious
+        Scroll-window settings, see :class:`~agvplan.dynamic.window.ScrollWindow`.
+    max_steps : int, optional
+        T_max (default ``4 |P|``, SPEC 7.1).
+    seed : int
+        Seed of the run's generator (PSO, re-planning).
+    record : bool
+        Keep a :class:`StepRecord` per step (animations).
+    """
+    start = grid.check_cell(start, "agv start")
+    goal = grid.check_cell(goal, "agv goal")
+    if replan not in ("planner", "astar"):
+        raise InputError(f"replan must be 'planner' or 'astar', got {replan!r}")
+    rng = np.random.default_rng(seed)
+    t0 = time.perf_counter()
+    if global_path is None:
+        P = global_plan(grid, start, goal, algorithm, planner_params, planner_seed)
+    else:
+        P = [tuple(c) for c in global_path]
+    plan_s = time.perf_counter() - t0
+    info = {"name": name, "map": grid.name, "width": grid.width, "height": grid.height,
+            "connectivity": grid.connectivity, "corner_cutting": grid.corner_cutting,
+            "start": list(start), "goal": list(goal), "planner": algorithm,
+            "planner_seed": planner_seed, "replan": replan, "seed": seed, "radius": radius,
+            **(scenario_info or {})}
+    ids = [o.id for o in obstacles]
+    if P is None:
+        info["global_path"] = None
+        tracks = obstacle_tracks(grid, obstacles, 0)
+        return SimResult(info, start == goal, [start], tracks, [],
+                         {"reached": start == goal, "global_planner_failed": True,
+                          "global_plan_s": plan_s}, [], [])
+    T = int(max_steps) if max_steps is not None else 4 * len(P)
+    tracks = obstacle_tracks(grid, obstacles, T)
+    info["global_path"] = [list(c) for c in P]
+    info["global_length"] = _length(P)
+    info["max_steps"] = T
+    window = ScrollWindow(
+        grid, goal, radius=radius, horizon=horizon, side_wait_limit=side_wait_limit, pso=pso,
+        cautious=cautious, replan=_replanner(grid, goal, algorithm, planner_params, replan, rng),
+        rng=rng)
+    agv = start
+    route = list(P)
+    traj = [agv]
+    events: list[dict[str, Any]] = []
+    collision_log = [{"t": 0, "obstacle": oid, "kind": "vertex"} for oid in ids
+                     if tracks[oid][0] == agv]
+    dt_plain: list[float] = []
+    dt_pso: list[float] = []
+    records: list[StepRecord] = []
+    t = 0
+    while agv != goal and t < T:
+        positions = {oid: tracks[oid][t] for oid in ids}
+        tic = time.perf_counter()
+        dec = window.decide(t, agv, route, positions)
+        (dt_pso if dec.used_pso else dt_plain).append(time.perf_counter() - tic)
+        nxt = dec.next_cell
+        if nxt != agv and not grid.move_legal(agv, nxt):  # pragma: no cover - a bug guard
+            raise RuntimeError(f"illegal AGV move {agv} -> {nxt} at t={t} ({dec.label})")
+        if record:
+            records.append(StepRecord(
+                t, agv, dec.label, window.bounds(agv),
+                {e.id: e.track[: window.horizon + 1] for e in window.sense_cache},
+                [agv] + list(dec.route)))
+        for oid in ids:
+            kind = edge_conflict(agv, nxt, tracks[oid][t], tracks[oid][t + 1])
+            if kind is not None:
+                collision_log.append({"t": t + 1, "obstacle": oid, "kind": kind})
+        events.extend(dec.events)
+        agv = nxt
+        route = list(dec.route) if dec.route else [agv]
+        if route[0] != agv:
+            route = [agv] + route
+        traj.append(agv)
+        t += 1
+    if record:
+        records.append(StepRecord(t, agv, "arrived" if agv == goal else "stopped",
+                                  window.bounds(agv), {}, [agv]))
+    reached = agv == goal
+    for oid in ids:
+        tracks[oid] = tracks[oid][: len(traj)]
+    counts = {k: sum(1 for e in events if e["kind"] == k) for k in EVENT_KINDS}
+    executed = _length(traj)
+    all_dt = dt_plain + dt_pso
+    waits = sum(1 for a, b in zip(traj, traj[1:], strict=False) if a == b)
+
+    def med_ms(v: list[float]) -> float | None:
+        return 1e3 * statistics.median(v) if v else None
+
+    m = {
+        "reached": reached,
+        "steps": len(traj) - 1,
+        "executed_length": executed,
+        "global_length": info["global_length"],
+        "extra_length": executed - info["global_length"] if reached else None,
+        "waits": waits,
+        "side_waits": counts["side_wait"],
+        "local_replans": counts["local_replan"],
+        "block_bypass": counts["block_bypass"],
+        "global_replans": counts["global_replan"],
+        "step_asides": counts["step_aside"],
+        "collisions": len(collision_log),
+        "collision_log": collision_log,
+        "decision_ms_median": med_ms(all_dt),
+        "decision_ms_max": 1e3 * max(all_dt) if all_dt else None,
+        "decision_ms_median_plain": med_ms(dt_plain),
+        "decision_ms_median_replan": med_ms(dt_pso),
+        "global_plan_s": plan_s,
+    }
+    for k, v in list(m.items()):
+        if isinstance(v, float) and not math.isfinite(v):
+            m[k] = None
+    return SimResult(info, reached, traj, tracks, events, m, collision_log, list(P), records)
