@@ -48,12 +48,13 @@ def budget(name: str) -> dict:
 # Every planner with its defaults, plus option variants that reach other engine branches.
 VARIANTS: list[tuple[str, dict]] = [(n, {}) for n in PLANNERS]
 _EXTRA = {
-    "taca": [{"heuristic": "edge"}, {"directed": True}],
+    "taca": [{"heuristic": "edge"}, {"directed": True}, {"max_ant_steps": 4}],
     "iaca": [{"deposit": "length", "normalize": True}, {"w_E": 0.3, "p_mutation": 1.0}],
     "iaca-adpa": [
         {"rollback": False},
         {"deadlock_scope": "last_edge", "zeta_trigger": "stagnation"},
         {"rollback_budget": 2, "directed": True, "zeta_schedule": "continuous"},
+        {"smooth_path": True},
     ],
     "iaca-adpa+": [{"mmas": False, "deposit_ants": "all", "local_search": False}],
 }
@@ -99,7 +100,13 @@ def check_result(res, blocked, start, goal, conn, cc, opt, name, iterations=ITER
         assert res.best_iteration == i_conv(h["best_so_far"])
         assert res.stable_iteration == i_stab(h["iteration_best"], h["best_so_far"])
         if res.status is Status.SOLVED:
-            assert h["best_so_far"][-1] == pytest.approx(length(res.path), abs=1e-9)
+            final = length(res.path)
+            if res.params.get("smooth_path"):
+                # SPEC 6.4 post-processing: the history describes the colony's own best path
+                assert h["best_so_far"][-1] == pytest.approx(res.extra["unsmoothed_length"])
+                assert final <= res.extra["unsmoothed_length"] + 1e-9
+            else:
+                assert h["best_so_far"][-1] == pytest.approx(final, abs=1e-9)
             assert res.ant_steps > 0
     if res.status is not Status.SOLVED:
         # a colony may lose every ant with a tiny budget; that is a timeout, never a wrong path
@@ -170,7 +177,7 @@ def test_classic_map_paper_scenario(variant):
     check_result(res, blocked, s, t, 8, False, opt, name, iterations=iters)
     # 8 ants x 12 iterations: some ant arrives (SPEC 11: even TACA gets ~17 % of its ants there);
     # the literal heuristic 1/d_ij carries no goal information, so it may lose every ant
-    if kw.get("heuristic") != "edge":
+    if kw.get("heuristic") != "edge" and "max_ant_steps" not in kw:
         assert res.status is Status.SOLVED
 
 
