@@ -17,7 +17,7 @@ import os
 import socket
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -49,6 +49,8 @@ class RunSummary:
     elapsed_s: float
     workers: int
     interrupted: bool = False
+    #: seconds spent in each phase (``cluster``, ``warm``, ``runs``)
+    phases: dict[str, float] = field(default_factory=dict)
 
 
 # --------------------------------------------------------------------------- worker side
@@ -261,10 +263,15 @@ def run_experiment(
 
         try:
             if scheduler is None and n_workers == 0:
+                summary.phases["warm"] = warm_up(exp.algorithms)
+                t_runs = time.perf_counter()
                 for mi, chunk in batches:
                     commit(execute_batch(exp.maps[mi].grid, [_job(r) for r in chunk], exp.history))
+                summary.phases["runs"] = time.perf_counter() - t_runs
             else:
-                summary.workers = _run_dask(exp, batches, commit, n_workers, scheduler)
+                summary.workers = _run_dask(
+                    exp, batches, commit, n_workers, scheduler, summary.phases
+                )
         except KeyboardInterrupt:
             summary.interrupted = True
             raise
@@ -282,6 +289,7 @@ def _run_dask(
     commit: Callable[[list[dict[str, Any]]], None],
     n_workers: int,
     scheduler: str | None,
+    phases: dict[str, float],
 ) -> int:
     """Submit the batches with a bounded window and commit results as they complete."""
     from dask.distributed import Client, LocalCluster, as_completed
@@ -289,6 +297,7 @@ def _run_dask(
     cluster = None
     client = None
     futures: list[Any] = []
+    t = time.perf_counter()
     try:
         if scheduler is None:
             cluster = LocalCluster(
@@ -307,6 +316,8 @@ def _run_dask(
                 raise InputError(f"cannot connect to scheduler {scheduler}: {exc}") from None
             client.wait_for_workers(1, timeout=60)
         n_live = max(1, len(client.scheduler_info().get("workers", {})))
+        phases["cluster"] = time.perf_counter() - t
+        t = time.perf_counter()
         client.run(warm_up, exp.algorithms)
         used = sorted({mi for mi, _ in batches})
         grids = client.scatter({f"map-{exp.maps[mi].hash}": exp.maps[mi].grid for mi in used},
@@ -326,6 +337,8 @@ def _run_dask(
             futures.append(fut)
             return fut
 
+        phases["warm"] = time.perf_counter() - t
+        t = time.perf_counter()
         ac = as_completed([submit() for _ in range(min(window, len(pending)))])
         for fut in ac:
             rows = fut.result()
@@ -334,6 +347,7 @@ def _run_dask(
             commit(rows)
             if pending:
                 ac.add(submit())
+        phases["runs"] = time.perf_counter() - t
         return n_live
     except BaseException:
         if client is not None and futures:

@@ -119,6 +119,11 @@ def bench(
         f"{exp.name}: {summary.done} runs done, {summary.skipped} already stored, "
         f"{summary.errors} errors, {summary.elapsed_s:.1f} s, {summary.workers} workers -> "
         f"{Path(out) / 'results.sqlite'}"
+        + (
+            " (" + ", ".join(f"{k} {v:.1f} s" for k, v in summary.phases.items()) + ")"
+            if summary.phases
+            else ""
+        )
     )
     if summary.errors:
         raise typer.Exit(1)
@@ -143,7 +148,7 @@ def report(
     directory: Path = typer.Argument(..., metavar="DIR", help="A bench output directory."),
 ) -> None:
     """Write DIR/report.md and PNG plots (gap, success rate, run time vs size, convergence)."""
-    from agvplan.bench.report import write_report
+    from agvplan.viz.report import write_report
 
     path = write_report(directory)
     print(path)
