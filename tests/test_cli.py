@@ -262,7 +262,7 @@ def test_plan_json_stdout_keys_and_path(capsys):
     code, out, err = run(argv, capsys)
     assert code == 0, err
     data = json.loads(out)  # the whole stdout is one JSON document
-    assert list(data) == PLAN_KEYS
+    assert list(data) == PLAN_KEYS == list(agvplan.result.JSON_KEYS)
     assert set(data["history"]) == HISTORY_KEYS
     assert data["status"] == "solved" and data["algorithm"] == "iaca-adpa"
     assert data["params"]["ants"] == 10 and data["iterations"] == 10
@@ -486,6 +486,9 @@ def test_scen_resume(tmp_scen, tmp_path, capsys):
     assert "2 already done" in stdout
     code, _, err = run(["scen", tmp_scen, "--out", out, "--algo", "taca", "--resume"], capsys)
     assert_one_line_error(code, err, "--resume")
+    code, _, err = run([*base, "--resume", "--connectivity", "4"], capsys)
+    assert_one_line_error(code, err, "--resume")
+    assert out.read_text().splitlines() == lines  # refused resumes leave the file alone
 
 
 def test_scen_interrupted_run_keeps_finished_rows(shared_data, tmp_path):
@@ -544,8 +547,8 @@ def test_demo(tmp_path, capsys):
     for r in results:
         assert list(r) == PLAN_KEYS
         assert r["start"] == [0, 1] and r["goal"] == [18, 19]
-        if r["algorithm"] != "astar":
-            assert r["params"]["ants"] == 100 and r["iterations"] == 150
+        if "ants" in r["params"]:  # the paper's settings where a planner takes them
+            assert r["params"]["ants"] == 100 and r["params"]["iterations"] == 150
         if r["status"] == "solved":
             length = check_path(blocked, r["path"], (0, 1), (18, 19))
             assert r["length"] == pytest.approx(length) and length >= opt - 1e-9

@@ -394,7 +394,7 @@ def _write_line(fd: int, line: str) -> None:
     os.fsync(fd)
 
 
-def _done_rows(out: Path, planner: Any, seed: int) -> set[int]:
+def _done_rows(out: Path, planner: Any, seed: int, moves: dict[str, Any]) -> set[int]:
     """Rows already in ``out`` (for ``--resume``); drops a torn last line, checks the settings."""
     if not out.exists():
         return set()
@@ -412,12 +412,18 @@ def _done_rows(out: Path, planner: Any, seed: int) -> set[int]:
                 if not line.endswith("\n"):
                     break  # the torn last line of an interrupted run: drop it
                 raise InputError(f"{out}:{n}: not a scen result line; cannot --resume") from None
-            if rec.get("algorithm") != planner.name or rec.get("params") != want or (
-                rec.get("seed") != seed
-            ):
+            same = (
+                rec.get("algorithm") == planner.name
+                and rec.get("params") == want
+                and rec.get("seed") == seed
+                and rec.get("connectivity") == moves["connectivity"]
+                and rec.get("corner_cutting") == moves["corner_cutting"]
+            )
+            if not same:
                 raise InputError(
                     f"{out}:{n}: written with other settings (algorithm {rec.get('algorithm')!r}, "
-                    f"seed {rec.get('seed')!r}); use another --out or drop --resume"
+                    f"seed {rec.get('seed')!r}, params or move model); use another --out or "
+                    "drop --resume"
                 )
             good.append(line if line.endswith("\n") else line + "\n")
             done.add(row)
@@ -494,7 +500,7 @@ def scen_command(
                 f"{grid.name!r} is {grid.width}x{grid.height} (scaling is not supported)"
             )
         grids.append(grid)
-    done = _done_rows(out, planner, seed) if resume else set()
+    done = _done_rows(out, planner, seed, moves) if resume else set()
     counts = {s.value: 0 for s in Status}
     gaps: list[float] = []
     skipped = 0
