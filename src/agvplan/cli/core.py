@@ -478,6 +478,8 @@ def scen_command(
     Rows whose start or goal is off the map or blocked are written with status "invalid". Every
     row uses the same --seed. An interrupted run keeps every finished row (see --resume).
     A progress bar is shown on stderr and a summary (rows, solved, mean gap) at the end.
+
+    Example: agvplan scen arena.map.scen --algo astar --rows 0:100 --out arena.jsonl
     """
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
