@@ -314,3 +314,56 @@ def test_unknown_algorithm_and_bad_problem():
         agvplan.plan(grid, (5, 0), (1, 0), "astar")
     with pytest.raises(InputError):
         agvplan.plan(grid, (0, 0), (1, 0), "iaca-adpa", seed=-1)
+
+
+# ---------------------------------------------------------------------------------- rollback
+@settings(max_examples=25, deadline=None)
+@given(
+    w=st.integers(6, 12),
+    h=st.integers(6, 12),
+    density=st.floats(0.1, 0.45),
+    map_seed=st.integers(0, 2**31 - 1),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_unbounded_rollback_always_arrives(w, h, density, map_seed, seed):
+    """SPEC 6.3 rollback keeps popped cells tabu, so with an unlimited pop budget an ant is a
+    depth-first search: on a map where the goal is reachable, EVERY ant must arrive."""
+    rng = np.random.default_rng(map_seed)
+    blocked = rng.random((h, w)) < density
+    cells = free_cells(blocked)
+    assume(len(cells) >= 2)
+    start = cells[int(rng.integers(len(cells)))]
+    dist = dijkstra(blocked, start)
+    pool = [c for c in dist if c != start]
+    assume(pool)
+    goal = pool[int(rng.integers(len(pool)))]
+    n = w * h
+    for name in [p for p in ("iaca-adpa", "iaca-adpa+") if p in PLANNERS]:
+        res = agvplan.plan(
+            GridMap(blocked), start, goal, name, seed=seed, ants=6, iterations=4,
+            rollback_budget=n, max_ant_steps=4 * n,
+        )
+        assert res.solved
+        assert res.history["arrival_rate"] == [1.0] * 4, (name, res.history["arrival_rate"])
+
+
+def test_rollback_escapes_a_dead_end_pocket():
+    """A corridor with side pockets: ADPA ants that enter one step back out (arrival rate 1),
+    TACA ants that enter one are lost; the goal-greedy heuristic lures them in."""
+    rows = [
+        "#########",
+        "S.......G",
+        "#.#.#.#.#",
+        "#.#.#.#.#",
+        "#########",
+    ]
+    blocked = np.array([[ch == "#" for ch in r] for r in rows])
+    grid = GridMap(blocked, "pockets")
+    s, t = (0, 1), (8, 1)
+    res = agvplan.plan(grid, s, t, "iaca-adpa", seed=0, ants=20, iterations=5)
+    assert res.history["arrival_rate"] == [1.0] * 5
+    assert res.path == [(x, 1) for x in range(9)]
+    assert_valid_path(blocked, res.path, s, t)
+    taca = agvplan.plan(grid, s, t, "taca", seed=0, ants=20, iterations=5)
+    # at each pocket mouth eta^4 sends about a third of the ants down the pocket
+    assert min(taca.history["arrival_rate"]) < 1.0
