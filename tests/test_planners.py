@@ -367,3 +367,48 @@ def test_rollback_escapes_a_dead_end_pocket():
     taca = agvplan.plan(grid, s, t, "taca", seed=0, ants=20, iterations=5)
     # at each pocket mouth eta^4 sends about a third of the ants down the pocket
     assert min(taca.history["arrival_rate"]) < 1.0
+
+
+# ---------------------------------------------------------------------------------- heuristics
+@pytest.mark.parametrize("kind", ["goal", "edge", "direction"])
+def test_heuristic_tables_match_spec(kind):
+    """SPEC 2.2 (eta = 1 / distance(candidate, goal); literal 1 / d_ij) and SPEC 5.1 (doubled
+    for moves at an acute angle to start -> goal). Only ratios within one source cell matter
+    (Eq. 2 and the ACS argmax are invariant to a per-source factor), so ratios are compared."""
+    from agvplan.grid import DIRECTIONS
+    from agvplan.planners.aco.colony import heuristic_table
+
+    rng = np.random.default_rng(5)
+    blocked = rng.random((9, 11)) < 0.25
+    cells = free_cells(blocked)
+    start, goal = cells[0], cells[-1]
+    grid = GridMap(blocked, "h")
+    eta = heuristic_table(grid, goal, kind, start).reshape(-1, 8)
+    gdx, gdy = goal[0] - start[0], goal[1] - start[1]
+
+    def oracle(x, y, dx, dy):
+        jx, jy = x + dx, y + dy
+        if kind == "edge":
+            return 1.0 / math.hypot(dx, dy)
+        v = 1.0 / math.hypot(jx - goal[0], jy - goal[1])
+        if kind == "direction" and dx * gdx + dy * gdy > 0:  # angle < 90 degrees
+            v *= 2.0
+        return v
+
+    checked = 0
+    for x, y in cells:
+        i = y * grid.width + x
+        legal = []
+        for d, (dx, dy) in enumerate(DIRECTIONS):
+            if step_legal(blocked, (x, y), (x + dx, y + dy)):
+                legal.append((d, dx, dy))
+            else:
+                assert eta[i, d] == 0.0
+        if any((x + dx, y + dy) == goal for _, dx, dy in legal):
+            continue  # goal capture: the goal's own value never enters Eq. 2
+        for d1, dx1, dy1 in legal:
+            for d2, dx2, dy2 in legal:
+                expected = oracle(x, y, dx1, dy1) / oracle(x, y, dx2, dy2)
+                assert eta[i, d1] / eta[i, d2] == pytest.approx(expected, rel=1e-12)
+                checked += 1
+    assert checked > 100
