@@ -87,7 +87,7 @@ R = TypeVar("R")
 
 
 class Progress(Protocol):
-    """Progress reporting: ``task(label, total)`` returns a function called once per finished run."""
+    """Progress reporting: ``task(label, total)`` returns a function called once per run."""
 
     def task(self, label: str, total: int) -> Callable[[], None]: ...
 
@@ -346,7 +346,7 @@ def summarize(
 
 
 def best_row(rows: Sequence[dict[str, Any]], **match: Any) -> dict[str, Any] | None:
-    """The best solved run among rows matching ``match``: shortest, then fewest turns, lowest seed."""
+    """The best solved run among rows matching ``match``: shortest, fewest turns, lowest seed."""
     cands = [r for r in rows if r["status"] == "solved" and r["path"]
              and all(r.get(k) == v for k, v in match.items())]
     if not cands:
@@ -488,7 +488,8 @@ def run_paper(config: PaperConfig, progress: Progress | None = None) -> PaperRes
         res.variants = ablation_variants()
         abl_runs = 3 if config.quick else config.runs
         jobs = [
-            Job(m, v.algorithm, s, tuple({**protocol_params(v.algorithm), **dict(v.params)}.items()),
+            Job(m, v.algorithm, s,
+                tuple({**protocol_params(v.algorithm), **dict(v.params)}.items()),
                 variant=v.label)
             for m in abl_maps for v in res.variants for s in range(abl_runs)
         ]
@@ -700,7 +701,7 @@ def _ablation_lines(res: PaperResults) -> list[str]:
 
 def write_report(res: PaperResults, figure_notes: Sequence[str] = (),
                  scale_lines: Sequence[str] = ()) -> Path:
-    """Write ``report.md``: protocol, per-map tables, the claims, targets, ablation, scale, figures."""
+    """Write ``report.md``: protocol, tables per map, claims, targets, ablation, scale, figures."""
     cfg = res.config
     maps = [m for m in (cfg.maps or tuple(builtin_maps()))]
     grid, start, goal = paper_problem(maps[0])

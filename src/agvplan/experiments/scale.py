@@ -57,7 +57,8 @@ SCALE_MAPS = (
 SCALE_ALGORITHMS = ("iaca-adpa", "iaca-adpa+")
 SCALE_COLUMNS = (
     "map", "width", "height", "free_cells", "row", "bucket", "algorithm", "seed", "status",
-    "length", "optimal_length", "gap", "turns", "iterations", "arrival_rate", "runtime_s",
+    "length", "optimal_length", "gap", "turns", "iterations", "best_iteration", "arrival_rate",
+    "runtime_s",
     "time_limit_hit", "path_steps",
 )
 #: Absolute tolerance for "optimal" against the scen lengths (given to 8 decimals).
@@ -126,7 +127,8 @@ def run_scale_job(job: ScaleJob) -> dict[str, Any]:
         "free_cells": int(grid.n_free), "row": job.row, "bucket": job.bucket,
         "algorithm": job.algorithm, "seed": job.seed, "status": r.status.value,
         "length": r.length, "optimal_length": opt, "gap": gap, "turns": r.turns,
-        "iterations": r.iterations, "arrival_rate": _mean(r.history.get("arrival_rate", [])),
+        "iterations": r.iterations, "best_iteration": r.best_iteration,
+        "arrival_rate": _mean(r.history.get("arrival_rate", [])),
         "runtime_s": float(r.runtime_s),
         "time_limit_hit": int((r.iterations or 0) < PROTOCOL["iterations"]),
         "path_steps": len(r.path),
@@ -205,6 +207,57 @@ def run_scale(
     return res
 
 
+def _map_facts(res: ScaleResults, algorithm: str, s: dict[str, Any]) -> list[str]:
+    """Measured facts behind a map's numbers: failures, time-limit hits, stagnation, distance."""
+    rows = [r for r in res.rows if r["algorithm"] == algorithm and r["map"] == s["map"]]
+    failed = [r for r in rows if r["status"] != "solved"]
+    limited = [r for r in rows if r["time_limit_hit"]]
+    solved = [r for r in rows if r["status"] == "solved" and r["gap"] is not None]
+    parts = []
+    if failed:
+        arrival = _mean(r["arrival_rate"] for r in failed)
+        its = _mean(r["iterations"] for r in failed)
+        text = (f"The {len(failed)} unsolved rows have scen optima from "
+                f"{min(r['optimal_length'] for r in failed):.0f} to "
+                f"{max(r['optimal_length'] for r in failed):.0f} (the map's rows go up to "
+                f"{max(r['optimal_length'] for r in rows):.0f}); "
+                f"{sum(r['time_limit_hit'] for r in failed)} of them ran into the "
+                f"{res.time_limit:g} s limit")
+        if arrival is not None and its is not None:
+            text += (f" after {its:.0f} iterations with a mean ant arrival rate of "
+                     f"{_pct(arrival, 1)}")
+            if arrival < 0.01:
+                text += (": almost no ant ever reached the goal, most likely because over "
+                         "distances this long the ants' walk, guided only by the distance to "
+                         "the goal, ends in dead ends or loops before it arrives, so there is "
+                         "no pheromone trail to reinforce")
+        parts.append(text + ".")
+    if limited:
+        ms = _mean(1000 * r["runtime_s"] / r["iterations"] for r in limited if r["iterations"])
+        parts.append(
+            f"{len(limited)} of {len(rows)} runs hit the time limit after "
+            f"{_mean(r['iterations'] for r in limited):.0f} of {PROTOCOL['iterations']} "
+            f"iterations on average ({ms:.0f} ms per iteration of {PROTOCOL['ants']} ants there): "
+            "every ant walks a whole start-goal path, so an iteration costs time in proportion to "
+            "ants x path length, and a longer --scale-time-limit buys more iterations.")
+    if solved and s["mean_gap"] is not None and s["mean_gap"] > 0.01:
+        conv = _mean(r["best_iteration"] for r in solved)
+        its = _mean(r["iterations"] for r in solved)
+        if conv is not None and its is not None:
+            parts.append(
+                f"The solved runs last improved their best path at iteration {conv:.0f} on "
+                f"average out of {its:.0f} run: the colony stagnates on a long detour "
+                "(premature convergence) rather than running out of iterations.")
+    if len(solved) > 1:
+        far = sorted(solved, key=lambda r: r["optimal_length"])
+        near, half = far[: len(far) // 2], far[len(far) // 2:]
+        g_near, g_far = _mean(r["gap"] for r in near), _mean(r["gap"] for r in half)
+        if g_near is not None and g_far is not None:
+            parts.append(f"Gap on the shorter half of the solved rows {_pct(g_near, 2)}, on the "
+                         f"longer half {_pct(g_far, 2)}.")
+    return parts
+
+
 def _breakdown(res: ScaleResults, algorithm: str) -> str:
     summ = sorted((s for s in res.summary if s["algorithm"] == algorithm),
                   key=lambda s: s["free_cells"])
@@ -216,41 +269,17 @@ def _breakdown(res: ScaleResults, algorithm: str) -> str:
         return (f"{algorithm}: no breakdown up to {summ[-1]['map']} ({summ[-1]['free_cells']} free "
                 f"cells): every row solved, mean gap at most 1 % (largest mean gap "
                 f"{_pct(max(s['mean_gap'] or 0 for s in summ), 2)}).")
-    first = bad[0]
-    rows = [r for r in res.rows if r["algorithm"] == algorithm and r["map"] == first["map"]]
-    failed = [r for r in rows if r["status"] != "solved"]
-    limited = [r for r in rows if r["time_limit_hit"]]
-    far = sorted(rows, key=lambda r: r["optimal_length"])
-    half = far[len(far) // 2:] if len(far) > 1 else far
-    near = far[: len(far) // 2] if len(far) > 1 else far
-    g_near = _mean(r["gap"] for r in near if r["gap"] is not None)
-    g_far = _mean(r["gap"] for r in half if r["gap"] is not None)
-    parts = [
-        f"{algorithm} first breaks down on {first['map']} ({first['width']}x{first['height']}, "
-        f"{first['free_cells']} free cells): {_pct(first['success_rate'])} of rows solved, mean gap "
-        f"{_pct(first['mean_gap'], 2)} (max {_pct(first['max_gap'], 1)})"
-        + (f"; {good[-1]['map']} was still fine" if good else "") + "."
-    ]
-    if failed:
+    parts = []
+    for i, name in enumerate(dict.fromkeys([bad[0]["map"], summ[-1]["map"]])):
+        s = next(x for x in summ if x["map"] == name)
+        lead = (f"{algorithm} first breaks down on" if i == 0 else "On the largest map,")
         parts.append(
-            f"The {len(failed)} unsolved rows have scen optima from "
-            f"{min(r['optimal_length'] for r in failed):.0f} to "
-            f"{max(r['optimal_length'] for r in failed):.0f}; "
-            f"{sum(r['time_limit_hit'] for r in failed)} of them stopped at the "
-            f"{res.time_limit:g} s limit.")
-    if limited:
-        parts.append(
-            f"{len(limited)} runs hit the time limit after "
-            f"{_mean(r['iterations'] for r in limited):.0f} of {PROTOCOL['iterations']} iterations "
-            f"on average ({first['ms_per_iteration']:.1f} ms per iteration of "
-            f"{PROTOCOL['ants']} ants): each ant walks the whole path, so an iteration costs time "
-            "proportional to ants x path length.")
-    if g_near is not None and g_far is not None:
-        parts.append(f"The gap grows with the distance: {_pct(g_near, 2)} on the shorter half of "
-                     f"the rows, {_pct(g_far, 2)} on the longer half.")
-    if first["mean_arrival_rate"] is not None:
-        parts.append(f"Mean ant arrival rate there: {_pct(first['mean_arrival_rate'])} "
-                     "(ants that reach the goal in an iteration).")
+            f"{lead} {s['map']} ({s['width']}x{s['height']}, {s['free_cells']} free cells): "
+            f"{_pct(s['success_rate'])} of rows solved, {_pct(s['optimal_rate'])} optimal, mean "
+            f"gap of the solved rows {_pct(s['mean_gap'], 2)} (max {_pct(s['max_gap'], 1)})"
+            + (f"; {good[-1]['map']} was still fine" if i == 0 and good
+               and good[-1]["free_cells"] < s["free_cells"] else "") + ".")
+        parts += _map_facts(res, algorithm, s)
     return " ".join(parts)
 
 

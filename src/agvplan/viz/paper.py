@@ -165,10 +165,12 @@ def ablation_figure(summary: Sequence[Mapping[str, Any]], out: Path | str) -> Pa
 
 
 def scale_figure(rows: Sequence[Mapping[str, Any]], out: Path | str) -> Path:
-    """Gap, success rate and run time against map size (free cells) for each algorithm."""
-    fig = Figure(figsize=(16, 4.8))
-    axes = [fig.add_subplot(1, 3, i + 1) for i in range(3)]
+    """Gap, success rate and run time against map size (free cells), gap against distance."""
+    fig = Figure(figsize=(13, 9.5))
+    axes = [fig.add_subplot(2, 2, i + 1) for i in range(4)]
     algs = list(dict.fromkeys(r["algorithm"] for r in rows))
+    top = 1.05 * max([100 * r["gap"] for r in rows if r["status"] == "solved"
+                      and r["gap"] is not None] or [1.0])
     for i, a in enumerate(algs):
         color = _COLORS[i % len(_COLORS)]
         mine = [r for r in rows if r["algorithm"] == a]
@@ -187,19 +189,30 @@ def scale_figure(rows: Sequence[Mapping[str, Any]], out: Path | str) -> Path:
                         color=color, alpha=0.5)
         axes[2].plot(sizes, [np.mean([r["runtime_s"] for r in mine if r["free_cells"] == s])
                              for s in sizes], color=color, marker="o", label=f"{a} (mean)")
+        failed = [r for r in mine if r["status"] != "solved"]
+        axes[3].scatter([r["optimal_length"] for r in solved], [100 * r["gap"] for r in solved],
+                        s=14, color=color, alpha=0.6, label=f"{a} solved")
+        if failed:
+            axes[3].scatter([r["optimal_length"] for r in failed], [top] * len(failed),
+                            s=40, color=color, marker="x", label=f"{a} not solved (drawn at top)")
         if i == 0:
             for s in sizes:
                 axes[1].annotate(names[s], (s, 2), fontsize="x-small", rotation=90)
     titles = (("gap to the scen optimum (%)", "gap per row"),
-              ("rows solved (%)", "success rate"), ("run time (s)", "run time per row"))
-    for ax, (ylabel, title) in zip(axes, titles, strict=True):
-        ax.set_xscale("log")
-        ax.set_xlabel("free cells of the map (log)")
+              ("rows solved (%)", "success rate"), ("run time (s)", "run time per row"),
+              ("gap to the scen optimum (%)", "gap against the start-goal distance"))
+    for k, (ax, (ylabel, title)) in enumerate(zip(axes, titles, strict=True)):
+        if k < 3:
+            ax.set_xscale("log")
+            ax.set_xlabel("free cells of the map (log)")
+        else:
+            ax.set_xlabel("scen optimal length")
         ax.set_ylabel(ylabel)
         ax.set_title(title)
         ax.grid(alpha=0.3)
         ax.legend(fontsize="small")
     axes[1].set_ylim(0, 105)
+    fig.subplots_adjust(hspace=0.3)
     fig.suptitle("Colonies on larger MovingAI maps (SPEC 3 protocol, per-run time limit)")
     return save_figure(fig, out)
 
