@@ -387,7 +387,7 @@ def expand_spec(raw: dict[str, Any], base: Path, source: str = "<spec>") -> Expe
 
     def fail(where: str, exc: Exception | str) -> InputError:
         text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        return InputError(f"{label}: {where}: {text}")
+        return InputError(f"{label}: {where}: {text}" if where else f"{label}: {text}")
 
     # seeds
     seeds = list(range(spec.seeds)) if isinstance(spec.seeds, int) else list(spec.seeds)
@@ -446,7 +446,10 @@ def expand_spec(raw: dict[str, Any], base: Path, source: str = "<spec>") -> Expe
             except InputError as exc:
                 raise fail(f"{where}", exc) from None
         else:
-            files = list(_resolve_paths(mspec.path, base, where))
+            try:
+                files = list(_resolve_paths(mspec.path, base, where))
+            except InputError as exc:
+                raise InputError(f"{label}: {exc}") from None
             grids = []
             for f in files:
                 try:
@@ -499,7 +502,10 @@ def _pairs(
             if not scen_path.exists():
                 raise fail(f"{where}.scen", f"no scen file beside the map: {scen_path}")
         else:
-            scen_path = _resolve_paths(ps.scen, base, f"{where}.scen")[0]
+            try:
+                scen_path = _resolve_paths(ps.scen, base, f"{where}.scen")[0]
+            except InputError as exc:
+                raise fail("", exc) from None
         try:
             rows = read_scen(scen_path)
         except InputError as exc:
