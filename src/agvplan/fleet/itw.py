@@ -159,6 +159,8 @@ class _FleetPlanner:
         w_max: int | None,
         priority_swap: bool,
         seed: int,
+        reserve_starts: bool = True,
+        restarts: int = 0,
     ) -> None:
         if method not in METHODS:
             raise InputError(f"unknown method {method!r}; known: {', '.join(METHODS)}")
@@ -177,6 +179,10 @@ class _FleetPlanner:
         self.order = order
         self.w_max = 2 * max(self.grid.width, self.grid.height) if w_max is None else int(w_max)
         self.priority_swap = priority_swap
+        self.reserve_starts = bool(reserve_starts)
+        if restarts < 0:
+            raise InputError(f"restarts must be >= 0, got {restarts}")
+        self.restarts = int(restarts)
         self.rng = np.random.default_rng(seed)
         self.router = (
             _Router(planner, planner_params, self.rng) if method in ("itw", "independent") else None
@@ -258,8 +264,9 @@ class _FleetPlanner:
         g = self.grid
         agents = self.inst.agents
         res = Reservations(g, self.margin)
-        for i, a in enumerate(agents):  # SPEC 8.3: every start reserved until planned
-            res.add(i, np.array([g.index(*a.start)]), np.array([0]), np.array([INF]))
+        if self.reserve_starts:  # SPEC 8.3: every start reserved until its AGV is planned
+            for i, a in enumerate(agents):
+                res.add(i, np.array([g.index(*a.start)]), np.array([0]), np.array([INF]))
         out: list[AgentSchedule | None] = [None] * len(agents)
         stats = {"node": 0, "swap": 0, "crossing": 0, "by_wait": 0, "by_reroute": 0}
         blockers: dict[int, int] = {}
@@ -397,6 +404,9 @@ class _FleetPlanner:
                                       "by_reroute": 0}
             res.planning_time_s = time.perf_counter() - t0
             return res
+        def key(sc):
+            return (sum(a.solved for a in sc), -sum(a.cost for a in sc if a.solved))
+
         order = self.order_of(routes)
         scheds, stats, blockers = self.run(order, routes)
         swapped = False
@@ -406,9 +416,13 @@ class _FleetPlanner:
                 new.remove(a)
                 new.insert(new.index(b), a)
             s2, st2, _ = self.run(new, routes)
-            key = (sum(s.solved for s in s2), -sum(s.cost for s in s2 if s.solved))
-            if key > (sum(s.solved for s in scheds), -sum(s.cost for s in scheds if s.solved)):
+            if key(s2) > key(scheds):
                 scheds, stats, swapped = s2, st2, True
+        for _ in range(self.restarts):  # random priority orders, keep the best plan
+            perm = [int(i) for i in self.rng.permutation(len(agents))]
+            s2, st2, _ = self.run(perm, routes)
+            if key(s2) > key(scheds):
+                scheds, stats = s2, st2
         res = FleetResult(self.inst, self.method, scheds, lbs)
         res.conflicts_resolved = stats
         res.planning_time_s = time.perf_counter() - t0
@@ -427,6 +441,8 @@ def plan_fleet(
     order: str = "release",
     w_max: int | None = None,
     priority_swap: bool = True,
+    reserve_starts: bool = True,
+    restarts: int = 0,
     seed: int = 0,
 ) -> FleetResult:
     """Plan a fleet.
@@ -450,6 +466,11 @@ def plan_fleet(
         Wait above which ITW tries a detour; default ``2 * max(width, height)``.
     priority_swap : bool
         Retry once with every failed AGV moved before the AGV parked in its way.
+    reserve_starts : bool
+        Reserve every start cell for ever until its AGV is planned (SPEC 8.3, conservative);
+        ``False``: the other AGVs may pass a start once its AGV can have left it.
+    restarts : int
+        Extra prioritized passes with random priority orders; the best plan is kept.
     seed : int
         Seed of the run's one generator (the planner seeds are drawn from it).
 
@@ -460,5 +481,5 @@ def plan_fleet(
     """
     return _FleetPlanner(
         instance, method, planner, dict(planner_params or {}), reroute, margin, order, w_max,
-        priority_swap, seed,
+        priority_swap, seed, reserve_starts, restarts,
     ).solve()
