@@ -55,7 +55,9 @@ def gap(length: float | None, optimal_length: float | None) -> float | None:
         return None
     if optimal_length == 0:
         return 0.0 if length == 0 else math.inf
-    return length / optimal_length - 1.0
+    g = length / optimal_length - 1.0
+    # the same steps summed in another order differ in the last bits: that is no gap
+    return 0.0 if abs(g) < 1e-12 else g
 
 
 def convergence_iteration(best_so_far: Sequence[float | None], tol: float = 1e-9) -> int | None:

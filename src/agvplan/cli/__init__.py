@@ -9,10 +9,15 @@ from __future__ import annotations
 
 import sys
 
-import click
 import typer
 
 from agvplan.errors import InputError
+
+
+def _kinds(exc: BaseException) -> set[str]:
+    """Class names in the MRO of ``exc``: click and typer's bundled click share these names."""
+    return {cls.__name__ for cls in type(exc).__mro__}
+
 
 app = typer.Typer(
     name="agvplan",
@@ -54,13 +59,21 @@ def main(argv: list[str] | None = None) -> None:
         rv = app(args=argv, prog_name="agvplan", standalone_mode=False)
     except InputError as exc:
         fail(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
-    except click.exceptions.UsageError as exc:
-        fail(exc.format_message().replace("\n", " "))
-    except click.exceptions.ClickException as exc:
-        fail(exc.format_message().replace("\n", " "))
-    except (click.exceptions.Abort, KeyboardInterrupt):
+    except KeyboardInterrupt:
         print("agvplan: interrupted", file=sys.stderr)
         raise SystemExit(130) from None
-    except click.exceptions.Exit as exc:
-        raise SystemExit(exc.exit_code) from None
+    except Exception as exc:
+        kinds = _kinds(exc)
+        if "NoArgsIsHelpError" in kinds:
+            ctx = getattr(exc, "ctx", None)
+            print(ctx.get_help() if ctx is not None else "see agvplan --help")
+            raise SystemExit(0) from None
+        if kinds & {"UsageError", "ClickException"}:
+            fail(exc.format_message().replace("\n", " "))  # type: ignore[attr-defined]
+        if "Abort" in kinds:
+            print("agvplan: interrupted", file=sys.stderr)
+            raise SystemExit(130) from None
+        if "Exit" in kinds:
+            raise SystemExit(getattr(exc, "exit_code", 0)) from None
+        raise
     raise SystemExit(rv if isinstance(rv, int) else 0)

@@ -128,6 +128,11 @@ class Planner:
         if not math.isfinite(optimum):
             return result
         result.optimal_length = optimum
+        if start == goal:  # nothing to plan: every planner returns the one-cell path
+            result.status = Status.SOLVED
+            result.path = [start]
+            result.length, result.turns, result.turning_angle, result.gap = 0.0, 0, 0.0, 0.0
+            return result
         rng = np.random.default_rng(seed)
         result = self._solve(grid, start, goal, rng, result)
         if result.path:
