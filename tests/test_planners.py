@@ -412,3 +412,13 @@ def test_heuristic_tables_match_spec(kind):
                 assert eta[i, d1] / eta[i, d2] == pytest.approx(expected, rel=1e-12)
                 checked += 1
     assert checked > 100
+
+
+@pytest.mark.parametrize("name", [n for n in PLANNERS if _is_colony(n)])
+def test_time_limit_stops_early(name):
+    grid = agvplan.builtin_map("classic")
+    s, t = grid.from_paper(1, 19), grid.from_paper(19, 1)
+    res = agvplan.plan(grid, s, t, name, seed=0, ants=50, iterations=20000, time_limit=0.02)
+    assert 1 <= res.iterations < 20000
+    assert all(len(v) == res.iterations for v in res.history.values())
+    assert res.best_iteration == i_conv(res.history["best_so_far"])
