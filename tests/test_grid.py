@@ -228,3 +228,14 @@ def test_with_moves_keeps_occupancy():
     assert np.array_equal(g2.blocked, g.blocked)
     assert g2.move_legal((0, 0), (1, 1)) and not g.move_legal((0, 0), (1, 1))
     assert g.with_moves(connectivity=4).connectivity == 4
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="core bug: GridMap.check_cell truncates non-integer coordinates with int() "
+    "(grid.py check_cell) instead of rejecting them",
+)
+@pytest.mark.parametrize("cell", [(1.7, 2), (1, 2.5)])
+def test_check_cell_rejects_non_integer_coordinates(cell):
+    with pytest.raises(InputError):
+        _empty(3, 3).check_cell(cell, "start")
