@@ -365,20 +365,21 @@ class Variant:
     description: str
 
 
-#: For IACA-ADPA: each component and the value that switches it away from its default.
+#: For IACA-ADPA: each component, the value that switches it (None: flip the boolean default)
+#: and a description of the switched state.
 _ADPA_SWITCHES: dict[str, tuple[Any, str]] = {
-    "adaptive_alpha": (None, "adaptive alpha (Eq. 5)"),
-    "adaptive_beta": (None, "adaptive beta (Eq. 6)"),
-    "zeta_schedule": ("constant", "adaptive zeta (Eq. 7; off = constant zeta0)"),
-    "zeta_trigger": ("stagnation", "stagnation-triggered zeta (SPEC 6.2 option)"),
-    "rollback": (None, "dead-end rollback"),
-    "deadlock_scope": ("none", "pheromone zeroing of the dead-end branch on deadlock"),
-    "psi": (1.0, "gradual reduction (psi) of abandoned edges"),
+    "adaptive_alpha": (None, "adaptive alpha (Eq. 5) {state}"),
+    "adaptive_beta": (None, "adaptive beta (Eq. 6) {state}"),
+    "zeta_schedule": ("constant", "adaptive zeta (Eq. 7) off: constant zeta0"),
+    "zeta_trigger": ("stagnation", "zeta schedule triggered by stagnation (SPEC 6.2 option)"),
+    "rollback": (None, "dead-end rollback {state}"),
+    "deadlock_scope": ("none", "no pheromone zeroing of the dead-end branch on deadlock"),
+    "psi": (1.0, "gradual reduction (psi) of abandoned edges off"),
 }
 #: Changes of IACA-ADPA+ that exist only there, and their 'off' values.
 _PLUS_OFF: dict[str, tuple[Any, str]] = {
     "mmas": (False, "max-min pheromone bounds"),
-    "deposit_ants": ("all", "selective deposit (off = every arriving ant deposits)"),
+    "deposit_ants": ("all", "every arriving ant deposits (selective deposit"),
     "elitist": (0.0, "elitist best-so-far deposit"),
     "shortcut_ants": (False, "corner shortcuts on every ant's path"),
     "local_search": (False, "taut shortcuts of the iteration-best path"),
@@ -407,9 +408,9 @@ def ablation_variants() -> list[Variant]:
             value = not default
         if value == default:
             continue
-        state = "off" if value in (False, "none", "constant", 1.0) else "on"
+        state = "on" if value is True else "off"
         out.append(Variant(f"{PROPOSED}: {key}={value}", PROPOSED, ((key, value),),
-                           f"{what} {state}"))
+                           what.format(state=state)))
     try:
         plus = _defaults(IMPROVED)
     except InputError:
@@ -419,9 +420,11 @@ def ablation_variants() -> list[Variant]:
         if key in PROTOCOL:
             continue
         if key in adpa and default != adpa[key]:
-            value, what = adpa[key], f"{key} back to the paper's {adpa[key]!r}"
+            value, what = adpa[key], f"{key} back to IACA-ADPA's {adpa[key]!r}"
         elif key in _PLUS_OFF and key not in adpa and default != _PLUS_OFF[key][0]:
             value, what = _PLUS_OFF[key][0], f"{_PLUS_OFF[key][1]} off"
+            if key == "deposit_ants":
+                what += ")"
         else:
             continue
         out.append(Variant(f"{IMPROVED}: {key}={value}", IMPROVED, ((key, value),), what))
@@ -527,7 +530,10 @@ def _f(v: float | None, fmt: str = ".4f") -> str:
 
 
 def _pct(v: float | None, digits: int = 0) -> str:
-    return "–" if v is None else f"{100 * v:.{digits}f} %"
+    if v is None:
+        return "–"
+    v = 0.0 if abs(v) < 1e-12 else v  # float noise of equal-length paths
+    return f"{100 * v:.{digits}f} %"
 
 
 def _index(summary: Sequence[dict[str, Any]]) -> dict[tuple[str, str], dict[str, Any]]:
@@ -720,7 +726,9 @@ def write_report(res: PaperResults, figure_notes: Sequence[str] = (),
         "- Optimal-hit rate: the final length is within 1e-9 of the A* optimum (SPEC 9 (a)); "
         "lengths, turns and I_conv are averaged over solved runs; std is the sample standard "
         "deviation; I_conv = first iteration whose best-so-far equals the final one.",
-        f"- Wall time of the runs: {res.wall_s:.1f} s with {cfg.workers} worker(s).",
+        f"- Wall time of the runs: {res.wall_s:.1f} s with {cfg.workers} worker(s); run times "
+        "are wall-clock per run (planner only, no A*, no plotting), so they include the "
+        "machine's load.",
         "",
         "A* optima: " + ", ".join(f"{m} {res.optimum[m]:.4f}" for m in maps) + ".",
         "",
