@@ -381,3 +381,24 @@ def test_scale_on_two_arena_rows(tmp_path):
     assert (tmp_path / "scale_summary.csv").is_file()
     lines = xs.scale_report_lines(res)
     assert any("arena" in ln for ln in lines)
+
+
+@needs_shared
+def test_scale_without_shared_data_is_skipped_with_a_message(tmp_path, monkeypatch):
+    monkeypatch.setattr(xs, "shared_grid_dir", lambda: None)
+    cfg = xp.PaperConfig.make(out=tmp_path, runs=1, maps="classic", algorithms=("iaca-adpa+",),
+                              ablation=False, scale=True)
+    res = xp.run_paper(cfg)
+    assert res.scale is None and "AGVPLAN_SHARED_DATA" in res.scale_note
+    report = xp.write_report(res).read_text()
+    assert "--scale skipped" in report
+    assert not (tmp_path / "scale.csv").exists()
+
+
+def test_out_that_is_a_file_is_exit_2(tmp_path, capsys):
+    f = tmp_path / "file"
+    f.write_text("x")
+    with pytest.raises(SystemExit) as exc:
+        main(["paper", "--quick", "--out", str(f)])
+    assert exc.value.code == 2
+    assert "is not a folder" in capsys.readouterr().err

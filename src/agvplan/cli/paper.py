@@ -30,17 +30,17 @@ class _RichProgress:
 def paper_command(
     out: Annotated[Path, typer.Option("--out", help="output folder")] = Path("agvplan-paper"),
     runs: Annotated[int | None, typer.Option(
-        "--runs", help="seeded runs per (map, algorithm), seeds 0..R-1 [default: 20; 3 quick]",
+        "--runs", help="seeded runs per (map, algorithm), seeds 0..R-1 (default 20; 3 with --quick)",
     )] = None,
     maps: Annotated[str | None, typer.Option(
-        "--maps", help="comma-separated built-in maps [default: all six; quick: classic,"
-        "concave_trap]")] = None,
+        "--maps", help="comma-separated built-in maps (default all six; --quick: classic,"
+        "concave_trap)")] = None,
     quick: Annotated[bool, typer.Option(
         "--quick", help="3 runs on classic and concave_trap, ablation 3 runs on classic")] = False,
     scale: Annotated[bool, typer.Option(
         "--scale", help="also run the colonies on larger MovingAI maps (issue 3 point 4)")] = False,
     workers: Annotated[int | None, typer.Option(
-        "--workers", help="worker processes [default: min(2, cores)]")] = None,
+        "--workers", help="worker processes (default min(2, cores)); results do not depend on it")] = None,
     no_ablation: Annotated[bool, typer.Option(
         "--no-ablation", help="skip the ablation runs")] = False,
     scale_time_limit: Annotated[float, typer.Option(
@@ -65,6 +65,13 @@ def paper_command(
         raise InputError(f"--scale-time-limit must be positive, got {scale_time_limit!r}")
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {str(out)!r} exists and is not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".agvplan-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise InputError(f"--out {str(out)!r}: cannot write there ({exc.strerror})") from None
     config = xp.PaperConfig.make(out=out, runs=runs, maps=maps, quick=quick, scale=scale,
                                  workers=workers, ablation=not no_ablation,
                                  scale_time_limit=scale_time_limit)
