@@ -208,27 +208,9 @@ def test_adjacent_goal_is_captured(name):
         assert res.length == pytest.approx(length([(2, 2), goal])) and res.turns == 0
 
 
-# start == goal: every colony whose deposit is Q / L divides by the zero path length
-# (engine.run_colony, deposit of an arriving ant / the iteration-best / best-so-far path).
-_ZERO_LENGTH_BUG = {"taca", "taca-classic", "iaca-adpa", "iaca-adpa+", "iaca-grid"}
-
-
-@pytest.mark.parametrize(
-    "name",
-    [
-        pytest.param(
-            n,
-            marks=pytest.mark.xfail(
-                strict=True,
-                raises=ZeroDivisionError,
-                reason="core bug: start == goal -> Q / L with L = 0 in engine.run_colony",
-            ),
-        )
-        if n in _ZERO_LENGTH_BUG
-        else n
-        for n in PLANNERS
-    ],
-)
+# start == goal: was a ZeroDivisionError (Q / L with L = 0 in engine.run_colony) before the
+# core short-circuited it in Planner.plan (commit bebc8b8).
+@pytest.mark.parametrize("name", PLANNERS)
 def test_start_equals_goal(name):
     grid = GridMap(np.zeros((5, 5), dtype=bool))
     res = agvplan.plan(grid, (2, 2), (2, 2), name, seed=1, **budget(name))
