@@ -27,7 +27,7 @@ from agvplan.planners.astar import astar
 from agvplan.planners.base import make_planner
 from agvplan.planners.pso import PSOParams
 
-__all__ = ["TRAJECTORY_KEYS", "SimResult", "StepRecord", "global_plan", "simulate"]
+__all__ = ["TRAJECTORY_KEYS", "HeldCellsGrid", "SimResult", "StepRecord", "global_plan", "simulate"]
 
 Cell = tuple[int, int]
 
@@ -109,11 +109,42 @@ def global_plan(
     return list(res.path) if res.solved else None
 
 
+class HeldCellsGrid(GridMap):
+    """The static map with cells held by moving obstacles closed (SPEC 7.3 global re-plan).
+
+    A held cell cannot be entered, but unlike a static obstacle it does not forbid diagonal
+    moves past its corner: SPEC 7.2 defines no corner conflict with a moving obstacle, so the
+    re-planner must not be stricter than the conflict rules.
+    """
+
+    def __init__(self, base: GridMap, cells: set[Cell]) -> None:
+        held = {c for c in cells if base.in_bounds(*c)}
+        super().__init__(base.with_blocked(held).blocked, base.name,
+                         connectivity=base.connectivity, corner_cutting=base.corner_cutting)
+        self._base = base
+        self._held = held
+        self._held_table: np.ndarray | None = None
+
+    def move_legal(self, a: Cell, b: Cell) -> bool:
+        return a not in self._held and b not in self._held and self._base.move_legal(a, b)
+
+    def neighbor_table(self) -> np.ndarray:
+        if self._held_table is None:
+            table = self._base.neighbor_table().copy()
+            idx = np.array([self.index(*c) for c in self._held], dtype=np.int64)
+            if len(idx):
+                table[np.isin(table, idx)] = -1
+                table[idx, :] = -1
+            table.setflags(write=False)
+            self._held_table = table
+        return self._held_table
+
+
 def _replanner(grid, goal, algorithm, params, mode, rng):
     """The global re-planner of SPEC 7.3 item 2 (the scenario's planner, or A* for speed)."""
 
     def replan(cell: Cell, blocked: set[Cell]) -> list[Cell] | None:
-        g2 = grid.with_blocked(blocked)
+        g2 = HeldCellsGrid(grid, blocked)
         if mode == "astar" or algorithm == "astar":
             return astar(g2, cell, goal)[0]
         return global_plan(g2, cell, goal, algorithm, params, int(rng.integers(0, 2**31 - 1)))

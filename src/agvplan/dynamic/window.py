@@ -180,6 +180,9 @@ class ScrollWindow:
         is answered one step later, once its velocity is estimated (the SPEC's "newly seen
         obstacle -> head-on handling" otherwise sends every far sighting to block-and-bypass or
         a global re-plan because a still-unknown obstacle blocks its own collision cell).
+    pass_first : bool
+        [R] When a conflicting obstacle is predicted to stop for good on the route, do not
+        wait for it (escalate a side conflict) and try to pass its stop cell before it arrives.
     replan : callable ``(cell, blocked) -> path or None``
         Global re-planner from ``cell`` to the goal on the map with ``blocked`` cells added.
     rng : numpy.random.Generator
@@ -196,6 +199,7 @@ class ScrollWindow:
         pso: PSOParams | None = None,
         cautious: bool = True,
         defer_unknown: bool = True,
+        pass_first: bool = True,
         replan: GlobalReplan | None = None,
         rng: np.random.Generator | None = None,
     ) -> None:
@@ -209,6 +213,7 @@ class ScrollWindow:
         self.swarm = SwarmPlanner(pso or PSOParams())
         self.cautious = cautious
         self.defer_unknown = defer_unknown
+        self.pass_first = pass_first
         self.replan = replan
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self._last: dict[str, tuple[int, Cell]] = {}
@@ -370,7 +375,10 @@ class ScrollWindow:
         cls = classify(u, e.velocity, rel, e.known)
         info = {"obstacle": e.id, "class": cls, "conflict": kind, "h": h, "cell": list(gc)}
         H = max(1, self.horizon)
-        if cls in ("side", "following_ahead") and self._side_waits < self.side_wait_limit:
+        parks = self._parks_on(e, route)
+        if cls in ("side", "following_ahead") and parks is not None:
+            info = {**info, "escalated": f"obstacle stops on the route at {list(parks)}"}
+        elif cls in ("side", "following_ahead") and self._side_waits < self.side_wait_limit:
             surv = self._survival(agv, est)
             if surv.get(agv, -1) >= H:
                 self._side_waits += 1
@@ -383,6 +391,14 @@ class ScrollWindow:
         dec = self._head_on(t, agv, route, h, gc, est, info)
         return self._make_safe(t, agv, dec, est)
 
+    @staticmethod
+    def _parks_on(e: Estimate, route: Sequence[Cell]) -> Cell | None:
+        """The cell where a moving obstacle is predicted to stop for good, if it is on the
+        remaining route (waiting for it to pass is then futile)."""
+        if e.velocity == (0, 0) or len(e.track) < 2 or e.track[-1] != e.track[-2]:
+            return None
+        return e.track[-1] if e.track[-1] in route[1:] else None
+
     def _head_on(self, t, agv, route, h, gc, est, info) -> Decision:
         # 1. PSO local re-plan to the collision grid
         lp = self._pso(t, agv, gc, est)
@@ -392,6 +408,22 @@ class ScrollWindow:
                 {"t": t, "kind": "local_replan",
                  "detail": {**info, "target": list(gc), "path": [list(c) for c in lp.path]}}],
                 used_pso=True)
+        # 1b. [R] pass first: an obstacle that will stop for good on the route (a bottleneck,
+        # the goal) can only be beaten to it; PSO in space-time to the first route cell past
+        # the stop cell, without blocking anything
+        e = next((x for x in est if x.id == info["obstacle"]), None)
+        stop = self._parks_on(e, route) if (e is not None and self.pass_first) else None
+        if stop is not None:
+            k = route.index(stop, 1)
+            target = route[k + 1] if k + 1 < len(route) else stop
+            if in_window(agv, target, self.radius):
+                lp = self._pso(t, agv, target, est)
+                if lp is not None and lp.feasible and len(lp.path) > 1:
+                    new = lp.path + route[route.index(target, 1) + 1 :]
+                    return Decision(new[1], new[1:], "local_replan", [
+                        {"t": t, "kind": "local_replan",
+                         "detail": {**info, "target": list(target), "pass_first": list(stop),
+                                    "path": [list(c) for c in lp.path]}}], used_pso=True)
         # 2. block-and-bypass: g_c becomes a temporary static obstacle
         self._temp[gc] = t + max(1, self.horizon)
         avoid = {c for e in est for c in e.track[: self.track_len + 1]}

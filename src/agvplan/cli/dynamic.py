@@ -1,0 +1,122 @@
+"""Moving-obstacle commands: ``agvplan simulate`` and ``agvplan scenarios generate`` (issue 4).
+
+``simulate`` writes ``DIR/<scenario name>/trajectory.json`` per scenario (atomically, one file
+finished before the next scenario starts) and with ``--gif`` an ``animation.gif``. Exit codes:
+0 every AGV reached its goal without collision, 1 some did not, 2 bad input.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from agvplan.cli.core import OneLineErrorCommand, parse_cell, resolve_map, write_text_atomic
+from agvplan.errors import InputError
+
+__all__ = ["register"]
+
+scenarios_app = typer.Typer(help="Dynamic-obstacle scenario files (SPEC 7.5).",
+                            no_args_is_help=True)
+
+
+def _out_dir(out: Path) -> Path:
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {str(out)!r} exists and is not a folder")
+    if not out.parent.exists():
+        raise InputError(f"--out {str(out)!r}: folder {str(out.parent)!r} does not exist")
+    out.mkdir(exist_ok=True)
+    return out
+
+
+def simulate_command(
+    scenarios: Annotated[list[Path], typer.Argument(help="Scenario YAML files.")],
+    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("runs"),
+    gif: Annotated[bool, typer.Option("--gif", help="Also write animation.gif.")] = False,
+    seed: Annotated[int | None, typer.Option("--seed", min=0,
+                                             help="Run seed (overrides the file's seed).")] = None,
+) -> None:
+    """Simulate AGVs among moving obstacles (scroll window + PSO, SPEC 7)."""
+    from agvplan.dynamic.scenario import load_scenario
+
+    # validate everything before the first (possibly long) run
+    loaded = [load_scenario(p) for p in scenarios]
+    names = [s.name for s in loaded]
+    dup = {n for n in names if names.count(n) > 1}
+    if dup:
+        raise InputError(f"two scenarios are named {sorted(dup)[0]!r}; set distinct name: keys")
+    for n in names:
+        if not n or "/" in n or os.sep in n or n in (".", ".."):
+            raise InputError(f"scenario name {n!r} cannot be used as a folder name")
+    root = _out_dir(out)
+    bad = 0
+    for scn in loaded:
+        res = scn.run(seed=seed, record=gif)
+        d = root / scn.name
+        d.mkdir(exist_ok=True)
+        write_text_atomic(d / "trajectory.json", json.dumps(res.to_dict(), indent=1) + "\n")
+        if gif:
+            from agvplan.viz.dynamic import animate
+
+            animate(res, scn.grid, d / "animation.gif")
+        m = res.metrics
+        ok = res.reached and res.collisions == 0
+        bad += not ok
+        typer.echo(
+            f"{scn.name}: {'reached' if res.reached else 'NOT reached'} in {res.steps} steps, "
+            f"collisions {res.collisions}, waits {m.get('waits', 0)}, local re-plans "
+            f"{m.get('local_replans', 0)}, block-and-bypass {m.get('block_bypass', 0)}, "
+            f"global re-plans {m.get('global_replans', 0)}, step-asides "
+            f"{m.get('step_asides', 0)} -> {d / 'trajectory.json'}")
+    raise typer.Exit(1 if bad else 0)
+
+
+def generate_command(
+    kind: Annotated[str, typer.Option("--kind", help="head-on | side | unreachable | random")],
+    count: Annotated[int, typer.Option("--count", min=1, max=100000,
+                                       help="Number of scenarios.")] = 10,
+    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("scenarios"),
+    map_: Annotated[str, typer.Option("--map", help="Map file or built-in map name.")] = "classic",
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Generator seed.")] = 0,
+    start: Annotated[str | None, typer.Option("--start", help="Fixed AGV start X,Y.")] = None,
+    goal: Annotated[str | None, typer.Option("--goal", help="Fixed AGV goal X,Y.")] = None,
+    radius: Annotated[int, typer.Option("--radius", min=1, max=50,
+                                        help="Window radius R.")] = 3,
+) -> None:
+    """Write scenario files built as in SPEC 7.5 (relative to the AGV's global path)."""
+    from agvplan.api import builtin_maps
+    from agvplan.dynamic.generate import KINDS, generate_scenarios
+    from agvplan.dynamic.scenario import dump_scenario
+
+    if kind not in KINDS:
+        raise InputError(f"--kind must be one of {', '.join(KINDS)}, got {kind!r}")
+    grid = resolve_map(map_)
+    s = parse_cell(start, "--start") if start is not None else None
+    g = parse_cell(goal, "--goal") if goal is not None else None
+    root = _out_dir(out)
+    if Path(map_).exists():
+        p = Path(map_).resolve()
+        try:
+            ref = {"map": os.path.relpath(p, root.resolve())}
+        except ValueError:  # pragma: no cover - another drive on Windows
+            ref = {"map": str(p)}
+    elif map_ in builtin_maps():
+        ref = {"builtin": map_}
+    else:  # pragma: no cover - resolve_map raised already
+        raise InputError(f"map not found: {map_}")
+    docs = generate_scenarios(kind, grid, count, map_ref=ref, seed=seed, start=s, goal=g,
+                              radius=radius)
+    for doc in docs:
+        dump_scenario(doc, root / f"{doc['name']}.yaml")
+    typer.echo(f"wrote {len(docs)} {kind} scenarios on {grid.name} to {root}")
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``simulate`` and the ``scenarios`` group."""
+    app.command("simulate", cls=OneLineErrorCommand, no_args_is_help=True)(simulate_command)
+    scenarios_app.command("generate", cls=OneLineErrorCommand, no_args_is_help=True)(
+        generate_command)
+    app.add_typer(scenarios_app, name="scenarios")
