@@ -102,7 +102,7 @@ class _Router:
 def _min_wait(n: int, goal_idx: list[int], services: list[int]) -> np.ndarray:
     mw = np.zeros(n, np.int64)
     for k, s in zip(goal_idx[:-1], services[:-1], strict=False):
-        mw[k] = s
+        mw[k] += s
     return mw
 
 

@@ -1,0 +1,170 @@
+"""Fleet figures: an animated GIF of a schedule and the container-terminal layout (Agg backend).
+
+The GIF shows every AGV as a coloured disc with its id, a fading trail of its last cells, a
+ring while it waits, and (optionally) moving obstacles as black squares. Frames are rendered
+with matplotlib's Agg canvas and assembled with Pillow; the file is written atomically.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
+from matplotlib.patches import Rectangle  # noqa: E402
+
+from agvplan.errors import InputError  # noqa: E402
+from agvplan.grid import GridMap  # noqa: E402
+from agvplan.viz.plot import new_map_figure, plot_grid, save_figure  # noqa: E402
+
+__all__ = ["animate_fleet", "plot_terminal", "plot_schedule"]
+
+Cell = tuple[int, int]
+
+
+def _at(path: Sequence[Cell], t: int) -> Cell:
+    return path[min(t, len(path) - 1)]
+
+
+def _colors(n: int) -> list[Any]:
+    cmap = matplotlib.colormaps["tab20" if n > 10 else "tab10"]
+    return [cmap(i % cmap.N) for i in range(n)]
+
+
+def animate_fleet(
+    grid: GridMap,
+    paths: Sequence[Sequence[Cell]],
+    out: str | Path,
+    *,
+    ids: Sequence[Any] | None = None,
+    obstacles: Sequence[Sequence[Cell]] = (),
+    trail: int = 6,
+    max_frames: int = 150,
+    frame_ms: int = 180,
+    title: str = "",
+    max_inches: float = 6.0,
+) -> Path:
+    """Write an animated GIF of timed ``paths`` (``path[t]`` = cell at step t).
+
+    Parameters
+    ----------
+    obstacles : list of timed paths
+        Moving obstacles (e.g. manned vehicles), drawn as black squares.
+    max_frames : int
+        Longer schedules are sampled every k-th step to stay under this many frames.
+    """
+    out = Path(out)
+    if out.suffix.lower() != ".gif":
+        raise InputError(f"GIF output must end in .gif: {out}")
+    if out.parent and not out.parent.exists():
+        raise InputError(f"folder of {out} does not exist")
+    from PIL import Image
+
+    live = [(i, p) for i, p in enumerate(paths) if p]
+    horizon = max([len(p) for _, p in live] + [len(o) for o in obstacles] + [1])
+    step = max(1, int(np.ceil(horizon / max_frames)))
+    times = list(range(0, horizon, step))
+    if times[-1] != horizon - 1:
+        times.append(horizon - 1)
+    ids = list(ids) if ids is not None else list(range(len(paths)))
+    colors = _colors(len(paths))
+    fig, ax = new_map_figure(grid, max_inches=max_inches)
+    canvas = FigureCanvasAgg(fig)
+    plot_grid(ax, grid)
+    fs = max(4.0, min(9.0, 160.0 / max(grid.width, grid.height)))
+    frames = []
+    artists: list[Any] = []
+    for t in times:
+        for a in artists:
+            a.remove()
+        artists = []
+        for i, p in live:
+            x, y = _at(p, t)
+            tx = [_at(p, s)[0] for s in range(max(0, t - trail), t + 1)]
+            ty = [_at(p, s)[1] for s in range(max(0, t - trail), t + 1)]
+            artists += ax.plot(tx, ty, "-", color=colors[i], alpha=0.45, linewidth=2)
+            waiting = t > 0 and _at(p, t - 1) == (x, y) and t < len(p) - 1
+            artists.append(
+                ax.scatter([x], [y], s=(fs * 9) ** 1.3 / 6, color=colors[i], zorder=5,
+                           edgecolors="red" if waiting else "black",
+                           linewidths=2.0 if waiting else 0.5)
+            )
+            artists.append(ax.text(x, y, str(ids[i]), ha="center", va="center", fontsize=fs * 0.7,
+                                   zorder=6, color="white", fontweight="bold"))
+        for o in obstacles:
+            if o:
+                x, y = _at(o, t)
+                r = Rectangle((x - 0.45, y - 0.45), 0.9, 0.9, color="black", zorder=7)
+                ax.add_patch(r)
+                artists.append(r)
+        artists.append(ax.set_title(f"{title}  t = {t}".strip(), fontsize=9))
+        canvas.draw()
+        buf = np.asarray(canvas.buffer_rgba())[:, :, :3]
+        frames.append(Image.fromarray(buf.copy()).convert("P", palette=Image.ADAPTIVE))
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".gif", dir=out.parent or ".")
+    os.close(fd)
+    try:
+        frames[0].save(tmp, save_all=True, append_images=frames[1:], duration=frame_ms, loop=0)
+        os.replace(tmp, out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return out
+
+
+def plot_schedule(
+    grid: GridMap, paths: Sequence[Sequence[Cell]], out: str | Path, *, title: str = ""
+) -> Path:
+    """A static figure of all timed paths (routes drawn, starts as circles, goals as stars)."""
+    fig, ax = new_map_figure(grid)
+    plot_grid(ax, grid)
+    colors = _colors(len(paths))
+    for i, p in enumerate(paths):
+        if p:
+            ax.plot([c[0] for c in p], [c[1] for c in p], "-", color=colors[i], linewidth=1.5)
+            ax.plot(*p[0], "o", color=colors[i])
+            ax.plot(*p[-1], "*", color=colors[i], markersize=10)
+    ax.set_title(title, fontsize=9)
+    return save_figure(fig, out)
+
+
+def plot_terminal(layout: Any, out: str | Path, paths: Sequence[Sequence[Cell]] = ()) -> Path:
+    """The terminal layout: zones, yard blocks, QC and block handover points, depots, routes."""
+    grid = layout.grid
+    fig, ax = new_map_figure(grid, max_inches=9.0)
+    plot_grid(ax, grid)
+    shades = {"qc_interchange": "#cfe8ff", "buffer": "#fff2c6", "driving": "#e6e6e6"}
+    for zone, (y0, y1) in layout.rows.items():
+        if zone in shades:
+            ax.add_patch(Rectangle((-0.5, y0 - 0.5), grid.width, y1 - y0 + 1,
+                                   color=shades[zone], alpha=0.5, zorder=0.5))
+            ax.text(grid.width - 0.6, (y0 + y1) / 2, zone.replace("_", " "), ha="right",
+                    va="center", fontsize=7, color="#555555", zorder=3)
+    for x0, y0, x1, y1 in layout.blocks:
+        ax.add_patch(Rectangle((x0 - 0.5, y0 - 0.5), x1 - x0 + 1, y1 - y0 + 1, fill=False,
+                               edgecolor="#8b4513", linewidth=1.5, zorder=3))
+    colors = _colors(len(paths))
+    for i, p in enumerate(paths):
+        if p:
+            ax.plot([c[0] for c in p], [c[1] for c in p], "-", color=colors[i], linewidth=1.2,
+                    alpha=0.8, zorder=4)
+    qx, qy = zip(*layout.qc_points, strict=True)
+    ax.scatter(qx, qy, marker="s", s=60, color="tab:blue", zorder=5, label="QC handover")
+    bp = [p for pts in layout.block_points for p in pts]
+    ax.scatter(*zip(*bp, strict=True), marker="v", s=40, color="tab:brown", zorder=5,
+               label="block handover")
+    n_dep = max(len(paths), 1)
+    ax.scatter(*zip(*layout.depots[:n_dep], strict=True), marker="o", s=25, color="tab:green",
+               zorder=5, label="AGV depot")
+    ax.legend(loc="lower left", fontsize=7, framealpha=0.9)
+    ax.set_title(f"{grid.name}: {len(layout.qc_points)} quay cranes, {len(layout.blocks)} blocks",
+                 fontsize=9)
+    return save_figure(fig, out)
