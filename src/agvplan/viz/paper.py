@@ -55,7 +55,7 @@ def convergence_figure(
     histories: Mapping[str, Sequence[History]], optimum: float, map_name: str, out: Path | str,
 ) -> Path:
     """Fig. 5: best-so-far and iteration-best length against iteration, median and IQR band."""
-    fig = Figure(figsize=(13, 5))
+    fig = Figure(figsize=(13, 5), layout="constrained")
     axes = [fig.add_subplot(1, 2, i + 1) for i in range(2)]
     keys = (("best_so_far", "best-so-far length"), ("iteration_best", "iteration-best length"))
     for ax, (key, label) in zip(axes, keys, strict=True):
@@ -113,7 +113,7 @@ def paths_figure(
     n = len(problems)
     cols = min(3, n)
     rows = math.ceil(n / cols)
-    fig = Figure(figsize=(4.8 * cols, 6.0 * rows))
+    fig = Figure(figsize=(4.8 * cols, 6.0 * rows), layout="constrained")
     for i, (name, (grid, start, goal)) in enumerate(problems.items()):
         ax = fig.add_subplot(rows, cols, i + 1)
         plot_grid(ax, grid)
@@ -143,7 +143,7 @@ def ablation_figure(summary: Sequence[Mapping[str, Any]], out: Path | str) -> Pa
     metrics = (("optimal_hit_rate", "optimal-hit rate (%)", 100.0),
                ("mean_gap", "mean gap to the optimum (%)", 100.0),
                ("mean_convergence_iteration", "mean convergence iteration", 1.0))
-    fig = Figure(figsize=(16, 0.42 * len(variants) * max(1, len(maps)) + 2))
+    fig = Figure(figsize=(16, 0.42 * len(variants) * max(1, len(maps)) + 2), layout="constrained")
     y = np.arange(len(variants))
     h = 0.8 / max(1, len(maps))
     for k, (key, label, factor) in enumerate(metrics):
@@ -166,7 +166,7 @@ def ablation_figure(summary: Sequence[Mapping[str, Any]], out: Path | str) -> Pa
 
 def scale_figure(rows: Sequence[Mapping[str, Any]], out: Path | str) -> Path:
     """Gap, success rate and run time against map size (free cells), gap against distance."""
-    fig = Figure(figsize=(13, 9.5))
+    fig = Figure(figsize=(13, 9.5), layout="constrained")
     axes = [fig.add_subplot(2, 2, i + 1) for i in range(4)]
     algs = list(dict.fromkeys(r["algorithm"] for r in rows))
     top = 1.05 * max([100 * r["gap"] for r in rows if r["status"] == "solved"
@@ -212,7 +212,6 @@ def scale_figure(rows: Sequence[Mapping[str, Any]], out: Path | str) -> Path:
         ax.grid(alpha=0.3)
         ax.legend(fontsize="small")
     axes[1].set_ylim(0, 105)
-    fig.subplots_adjust(hspace=0.3)
     fig.suptitle("Colonies on larger MovingAI maps (SPEC 3 protocol, per-run time limit)")
     return save_figure(fig, out)
 
