@@ -107,14 +107,21 @@ def bench(
     from agvplan.bench.spec import load_spec
 
     exp = load_spec(spec)
-    summary = run_experiment(
-        exp,
-        out,
-        workers=workers,
-        scheduler=scheduler,
-        batch_size=batch_size,
-        progress=not quiet and sys.stderr.isatty(),
-    )
+    try:
+        summary = run_experiment(
+            exp,
+            out,
+            workers=workers,
+            scheduler=scheduler,
+            batch_size=batch_size,
+            progress=not quiet and sys.stderr.isatty(),
+        )
+    except KeyboardInterrupt:
+        print(
+            "agvplan: interrupted; finished runs are stored, rerun the same command to resume",
+            file=sys.stderr,
+        )
+        raise typer.Exit(130) from None
     print(
         f"{exp.name}: {summary.done} runs done, {summary.skipped} already stored, "
         f"{summary.errors} errors, {summary.elapsed_s:.1f} s, {summary.workers} workers -> "
