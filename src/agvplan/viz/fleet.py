@@ -19,7 +19,7 @@ matplotlib.use("Agg")
 
 import numpy as np  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
-from matplotlib.patches import Rectangle  # noqa: E402
+from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
 from agvplan.errors import InputError  # noqa: E402
 from agvplan.grid import GridMap  # noqa: E402
@@ -79,7 +79,10 @@ def animate_fleet(
     fig, ax = new_map_figure(grid, max_inches=max_inches)
     canvas = FigureCanvasAgg(fig)
     plot_grid(ax, grid)
-    fs = max(4.0, min(9.0, 160.0 / max(grid.width, grid.height)))
+    canvas.draw()
+    bbox = ax.get_window_extent()
+    cell_pts = bbox.width / grid.width * 72.0 / fig.dpi
+    fs = max(3.0, min(10.0, 0.42 * cell_pts))
     frames = []
     artists: list[Any] = []
     for t in times:
@@ -92,12 +95,12 @@ def animate_fleet(
             ty = [_at(p, s)[1] for s in range(max(0, t - trail), t + 1)]
             artists += ax.plot(tx, ty, "-", color=colors[i], alpha=0.45, linewidth=2)
             waiting = t > 0 and _at(p, t - 1) == (x, y) and t < len(p) - 1
-            artists.append(
-                ax.scatter([x], [y], s=(fs * 9) ** 1.3 / 6, color=colors[i], zorder=5,
-                           edgecolors="red" if waiting else "black",
-                           linewidths=2.0 if waiting else 0.5)
-            )
-            artists.append(ax.text(x, y, str(ids[i]), ha="center", va="center", fontsize=fs * 0.7,
+            disc = Circle((x, y), 0.42, facecolor=colors[i], zorder=5,
+                          edgecolor="red" if waiting else "black",
+                          linewidth=2.0 if waiting else 0.6)
+            ax.add_patch(disc)
+            artists.append(disc)
+            artists.append(ax.text(x, y, str(ids[i]), ha="center", va="center", fontsize=fs,
                                    zorder=6, color="white", fontweight="bold"))
         for o in obstacles:
             if o:
@@ -105,7 +108,7 @@ def animate_fleet(
                 r = Rectangle((x - 0.45, y - 0.45), 0.9, 0.9, color="black", zorder=7)
                 ax.add_patch(r)
                 artists.append(r)
-        artists.append(ax.set_title(f"{title}  t = {t}".strip(), fontsize=9))
+        ax.set_title(f"{title}  t = {t}".strip(), fontsize=9)
         canvas.draw()
         buf = np.asarray(canvas.buffer_rgba())[:, :, :3]
         frames.append(Image.fromarray(buf.copy()).convert("P", palette=Image.ADAPTIVE))
@@ -113,6 +116,9 @@ def animate_fleet(
     os.close(fd)
     try:
         frames[0].save(tmp, save_all=True, append_images=frames[1:], duration=frame_ms, loop=0)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, out)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -1,0 +1,196 @@
+"""Fleet commands: ``agvplan fleet`` and ``agvplan terminal`` (issue 5, points 6-7).
+
+Exit codes of ``fleet``: 0 every AGV has a conflict-free schedule (and, with ``--execute``, the
+run finished without collision), 1 otherwise (failures are listed), 2 bad input.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from agvplan.errors import InputError
+
+__all__ = ["register"]
+
+_METHODS = "itw|sipp|independent"
+
+
+def _instance(target: str, scen: str | None, agents: int | None, connectivity: int | None):
+    from agvplan.fleet import load_fleet_yaml, load_scen_instance
+
+    p = Path(target)
+    if p.suffix.lower() in (".yaml", ".yml"):
+        if scen is not None or agents is not None:
+            raise InputError("--scen/--agents go with a MAP, not with a fleet YAML")
+        return load_fleet_yaml(p, connectivity=connectivity)
+    if scen is None:
+        raise InputError(f"{target}: give a fleet YAML, or a MAP with --scen FILE --agents N")
+    if agents is None:
+        raise InputError("--scen needs --agents N (the first N rows are used)")
+    if not p.exists():
+        raise InputError(f"map file not found: {target}")
+    return load_scen_instance(p, scen, agents, connectivity=connectivity or 4)
+
+
+def _check_out(path: Path | None, suffix: str, option: str) -> None:
+    if path is None:
+        return
+    if suffix and path.suffix.lower() != suffix:
+        raise InputError(f"{option} must end in {suffix}: {path}")
+    if not path.parent.exists():
+        raise InputError(f"{option}: folder {path.parent} does not exist")
+
+
+def _summary(d: dict, title: str) -> None:
+    m = d["metrics"]
+    lb = m["sum_of_costs_lower_bound"]
+    ratio = f" ({m['sum_of_costs'] / lb:.3f} x lb)" if lb and m["solved"] else ""
+    typer.echo(
+        f"{title}: {m['n_solved']}/{m['n_agents']} AGVs scheduled, solved={m['solved']}, "
+        f"makespan {m['makespan']}, sum of costs {m['sum_of_costs']}{ratio}, "
+        f"lower bound {lb}, total wait {m['total_wait']}, "
+        f"planning {m['planning_time_s']:.3f} s"
+    )
+    cr = m["conflicts_resolved"]
+    typer.echo(
+        "conflicts resolved: node {node}, swap {swap}, crossing {crossing} "
+        "(by wait {by_wait}, by re-route {by_reroute})".format(**cr)
+    )
+    if "conflicts" in m:
+        c = m["conflicts"]
+        typer.echo(f"conflicts found: node {c['node']}, swap {c['swap']}, crossing {c['crossing']}")
+    failed = [str(a["id"]) for a in d["agents"] if not a["path"]]
+    if failed:
+        typer.echo(f"failed AGVs ({len(failed)}): {', '.join(failed[:20])}")
+    ex = m.get("execution")
+    if ex:
+        typer.echo(
+            f"execution: {ex['completed']}/{ex['n_agents']} arrived, collisions {ex['collisions']}, "
+            f"makespan {ex['makespan']} (planned {ex['planned_makespan']}), delay cost "
+            f"{ex['delay_cost']} steps, {ex['injected_delays']} injected delays"
+        )
+
+
+def fleet_command(
+    target: Annotated[str, typer.Argument(help="a fleet YAML, or a MAP used with --scen")],
+    scen: Annotated[str | None, typer.Option("--scen", help="MovingAI MAPF .scen file")] = None,
+    agents: Annotated[int | None, typer.Option("--agents", help="first N scen rows")] = None,
+    planner: Annotated[str, typer.Option(help="spatial planner of ITW")] = "iaca-adpa",
+    set_: Annotated[
+        list[str] | None, typer.Option("--set", help="planner parameter NAME=VALUE (repeat)")
+    ] = None,
+    method: Annotated[str, typer.Option(help=_METHODS)] = "itw",
+    reroute: Annotated[str, typer.Option(help="ITW re-route step: detour|sipp")] = "detour",
+    margin: Annotated[int, typer.Option(help="safety margin in steps (>= 1 forbids following)")] = 0,
+    order: Annotated[str, typer.Option(help="priority: release|longest|shortest|given")] = "release",
+    restarts: Annotated[int, typer.Option(help="extra passes with random priorities")] = 0,
+    reserve_starts: Annotated[
+        bool, typer.Option(help="reserve unplanned AGVs' starts for ever (SPEC 8.3)")
+    ] = True,
+    connectivity: Annotated[
+        int | None, typer.Option(help="4 or 8 (default: 4 for scens, the YAML's value)")
+    ] = None,
+    seed: Annotated[int, typer.Option(help="seed of the run")] = 0,
+    json_out: Annotated[Path | None, typer.Option("--json", help="schedule JSON output")] = None,
+    gif: Annotated[Path | None, typer.Option("--gif", help="animated GIF output")] = None,
+    execute: Annotated[bool, typer.Option("--execute", help="run the schedule")] = False,
+    delay_prob: Annotated[float, typer.Option(help="random delay probability (--execute)")] = 0.0,
+) -> None:
+    """Plan many AGVs on one map (ITW, SIPP, or independently) and write the schedule."""
+    from agvplan.cli.core import parse_set
+    from agvplan.fleet import plan_fleet
+    from agvplan.fleet.execute import execute_schedule
+
+    if connectivity is not None and connectivity not in (4, 8):
+        raise InputError(f"--connectivity must be 4 or 8, got {connectivity}")
+    if not 0.0 <= delay_prob < 1.0:
+        raise InputError(f"--delay-prob must be in [0, 1), got {delay_prob}")
+    _check_out(json_out, ".json", "--json")
+    _check_out(gif, ".gif", "--gif")
+    inst = _instance(target, scen, agents, connectivity)
+    result = plan_fleet(
+        inst, method, planner=planner, planner_params=parse_set(set_), reroute=reroute,
+        margin=margin, order=order, restarts=restarts, reserve_starts=reserve_starts, seed=seed,
+    )
+    ok = result.solved
+    execution = None
+    if execute:
+        execution = execute_schedule(result, delay_prob=delay_prob, seed=seed, margin=margin)
+        result.extra["execution"] = execution.metrics
+        ok = ok and execution.metrics["collisions"] == 0 and not execution.metrics["deadlock"]
+    if json_out is not None:
+        result.write_json(json_out)
+    d = result.to_dict()
+    _summary(d, f"{method} on {inst.grid.name} ({inst.grid.connectivity}-connected)")
+    if gif is not None:
+        from agvplan.viz.fleet import animate_fleet
+
+        if execution is not None:
+            paths, ids = execution.paths, [a.spec.id for a in result.agents if a.solved]
+        else:
+            paths, ids = result.paths(), [a.spec.id for a in result.agents]
+        animate_fleet(inst.grid, paths, gif, ids=ids, title=method)
+        typer.echo(f"wrote {gif}")
+    if json_out is not None:
+        typer.echo(f"wrote {json_out}")
+    if not ok:
+        raise typer.Exit(1)
+
+
+def terminal_command(
+    cranes: Annotated[int, typer.Option("--cranes", help="Q quay cranes")] = 2,
+    blocks: Annotated[int, typer.Option("--blocks", help="B yard blocks")] = 4,
+    agvs: Annotated[int, typer.Option("--agvs", help="N AGVs")] = 6,
+    tasks: Annotated[int, typer.Option("--tasks", help="T container moves")] = 12,
+    out: Annotated[Path, typer.Option("--out", help="output folder")] = Path("terminal"),
+    method: Annotated[str, typer.Option(help=_METHODS)] = "itw",
+    planner: Annotated[str, typer.Option(help="spatial planner of ITW")] = "iaca-adpa",
+    set_: Annotated[
+        list[str] | None, typer.Option("--set", help="planner parameter NAME=VALUE (repeat)")
+    ] = None,
+    connectivity: Annotated[int, typer.Option(help="4 or 8")] = 8,
+    seed: Annotated[int, typer.Option(help="seed of the task generator and planner")] = 0,
+    gif: Annotated[bool, typer.Option(help="also write schedule.gif")] = False,
+) -> None:
+    """Generate a container terminal (map, fleet YAML), plan it and draw it."""
+    import numpy as np
+
+    from agvplan.cli.core import parse_set
+    from agvplan.fleet import plan_fleet
+    from agvplan.fleet.instance import dump_fleet_yaml
+    from agvplan.fleet.terminal import make_tasks, make_terminal, terminal_instance
+    from agvplan.io.movingai import write_movingai_map
+    from agvplan.viz.fleet import animate_fleet, plot_terminal
+
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out} exists and is not a folder")
+    layout = make_terminal(cranes, blocks, connectivity=connectivity)
+    inst = terminal_instance(layout, agvs, make_tasks(layout, tasks, np.random.default_rng(seed)))
+    out.mkdir(parents=True, exist_ok=True)
+    inst.map_path = "terminal.map"
+    write_movingai_map(layout.grid, out / "terminal.map")
+    dump_fleet_yaml(inst, out / "fleet.yaml", "terminal.map")
+    result = plan_fleet(inst, method, planner=planner, planner_params=parse_set(set_), seed=seed)
+    result.write_json(out / "schedule.json")
+    plot_terminal(layout, out / "terminal.png", result.paths())
+    written = ["terminal.map", "fleet.yaml", "schedule.json", "terminal.png"]
+    if gif:
+        animate_fleet(layout.grid, result.paths(), out / "schedule.gif",
+                      ids=[a.spec.id.removeprefix("agv") for a in result.agents], title=method)
+        written.append("schedule.gif")
+    _summary(result.to_dict(), f"terminal {layout.grid.width}x{layout.grid.height}, {method}")
+    typer.echo(f"wrote {', '.join(str(out / w) for w in written)}")
+    if not result.solved:
+        raise typer.Exit(1)
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``fleet`` and ``terminal`` to the ``agvplan`` app."""
+    from agvplan.cli.core import OneLineErrorCommand
+
+    app.command("fleet", cls=OneLineErrorCommand, no_args_is_help=True)(fleet_command)
+    app.command("terminal", cls=OneLineErrorCommand)(terminal_command)
+
