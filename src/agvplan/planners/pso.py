@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Literal
 
 import numba as nb
 import numpy as np
@@ -219,6 +220,86 @@ def _evaluate(X, ox, oy, sx, sy, tx, ty, xlo, xhi, ylo, yhi, eight, corner_cut, 
         cost[p] = L + lam_s * n_static + lam_d * n_dyn + lam_c * n_corner + lam_t * n_turns
 
 
+@nb.njit(cache=True)
+def _octile(ax, ay, bx, by):  # pragma: no cover - compiled
+    dx = abs(ax - bx)
+    dy = abs(ay - by)
+    return max(dx, dy) + 0.41421356237309515 * min(dx, dy)
+
+
+@nb.njit(cache=True)
+def _greedy_decode(xv, ox, oy, sx, sy, tx, ty, xlo, xhi, ylo, yhi, nbr, width, buf):
+    """Greedy-walk decoding (option): from each point step to the legal neighbour closest to
+    the next waypoint while the octile distance strictly drops; a stuck walk goes on to the
+    next waypoint from where it stopped. Returns the number of cells."""  # pragma: no cover
+    m = xv.shape[0] // 2
+    n = 1
+    buf[0, 0] = sx
+    buf[0, 1] = sy
+    cx = sx
+    cy = sy
+    cap = buf.shape[0]
+    for i in range(m + 1):
+        if i < m:
+            qx = ox + int(math.floor(xv[2 * i] + 0.5))
+            qy = oy + int(math.floor(xv[2 * i + 1] + 0.5))
+            qx = min(max(qx, xlo), xhi)
+            qy = min(max(qy, ylo), yhi)
+        else:
+            qx = tx
+            qy = ty
+        for _ in range(cap):
+            if cx == qx and cy == qy:
+                break
+            u = cy * width + cx
+            best = -1
+            bestd = _octile(cx, cy, qx, qy) - 1e-9
+            for d in range(8):
+                v = nbr[u, d]
+                if v < 0:
+                    continue
+                dv = _octile(v % width, v // width, qx, qy)
+                if dv < bestd:
+                    best = v
+                    bestd = dv
+            if best < 0:
+                break
+            cx = best % width
+            cy = best // width
+            n = _push(buf, n, cx, cy)
+            if n >= cap - 1:
+                return n
+    return n
+
+
+@nb.njit(cache=True)
+def _evaluate_greedy(X, ox, oy, sx, sy, tx, ty, xlo, xhi, ylo, yhi, nbr, width, height,
+                     lam_s, lam_t, cost, pen, length):  # pragma: no cover - compiled
+    """Fitness of greedy-decoded particles: length + lam_s * distance missed + lam_t * turns."""
+    n_p = X.shape[0]
+    m = X.shape[1] // 2
+    buf = np.empty(((m + 1) * (width + height + 2) * 2 + 2, 2), np.int64)
+    sq2 = math.sqrt(2.0)
+    for p in range(n_p):
+        n = _greedy_decode(X[p], ox, oy, sx, sy, tx, ty, xlo, xhi, ylo, yhi, nbr, width, buf)
+        L = 0.0
+        n_turns = 0
+        pdx = 0
+        pdy = 0
+        for k in range(1, n):
+            dx = buf[k, 0] - buf[k - 1, 0]
+            dy = buf[k, 1] - buf[k - 1, 1]
+            L += sq2 if (dx != 0 and dy != 0) else 1.0
+            if k > 1 and (dx != pdx or dy != pdy):
+                n_turns += 1
+            pdx = dx
+            pdy = dy
+        miss = _octile(buf[n - 1, 0], buf[n - 1, 1], tx, ty)
+        pen[p] = int(math.ceil(miss))
+        length[p] = L
+        cost[p] = L + lam_s * miss + lam_t * n_turns
+
+
 # --------------------------------------------------------------------------- the swarm
 class PSOParams(BaseModel):
     """Parameters of the PSO local planner (SPEC 7.4 defaults)."""
@@ -278,6 +359,7 @@ class SwarmPlanner:
         unknown: np.ndarray | None = None,
         vmax: float | None = None,
         time_limit: float | None = None,
+        decoding: str = "line",
     ) -> LocalPlan:
         """Search a path ``start -> target`` inside ``bounds`` (SPEC 7.4).
 
@@ -305,6 +387,10 @@ class SwarmPlanner:
             Velocity bound (default: half the larger window extent, at least 1).
         time_limit : float
             Wall-clock budget in seconds, checked once per iteration.
+        decoding : {"line", "greedy"}
+            ``"line"``: SPEC 7.4 (Bresenham lines, penalties; space-time aware). ``"greedy"``
+            (static maps only): greedy walks between waypoints over legal moves, penalised by
+            the distance by which the walk misses the target.
         """
         p = self.params
         w_map, h_map = grid.width, grid.height
@@ -332,7 +418,15 @@ class SwarmPlanner:
         pen = np.empty(n_p, np.int64)
         length = np.empty(n_p)
 
-        def evaluate_swarm(X: np.ndarray) -> None:
+        greedy = decoding == "greedy"
+        nbr = grid.neighbor_table() if greedy else None
+
+        def evaluate_swarm(X: np.ndarray, cost=cost, pen=pen, length=length) -> None:
+            if greedy:
+                _evaluate_greedy(X, ox, oy, start[0], start[1], target[0], target[1], xlo, xhi,
+                                 ylo, yhi, nbr, w_map, h_map, p.lam_static, p.lam_turn, cost,
+                                 pen, length)
+                return
             _evaluate(X, ox, oy, start[0], start[1], target[0], target[1], xlo, xhi, ylo, yhi,
                       eight, cc, blk, pred, unk, p.lam_static, p.lam_dynamic, p.lam_corner,
                       p.lam_turn, cost, pen, length)
@@ -400,11 +494,10 @@ class SwarmPlanner:
         c1 = np.empty(1)
         p1 = np.empty(1, np.int64)
         l1 = np.empty(1)
-        _evaluate(one, ox, oy, start[0], start[1], target[0], target[1], xlo, xhi, ylo, yhi,
-                  eight, cc, blk, pred, unk, p.lam_static, p.lam_dynamic, p.lam_corner,
-                  p.lam_turn, c1, p1, l1)
+        evaluate_swarm(one, c1, p1, l1)
         gpen = int(p1[0])
-        path = decode(grid, gbest, start, target, origin=(ox, oy), bounds=(xlo, xhi, ylo, yhi))
+        path = decode(grid, gbest, start, target, origin=(ox, oy), bounds=(xlo, xhi, ylo, yhi),
+                      decoding=decoding)
         return LocalPlan(path=path, feasible=gpen == 0, cost=float(c1[0]), penalty=gpen,
                          length=float(l1[0]), iterations=it, best_iteration=best_it, history=hist)
 
@@ -417,14 +510,19 @@ def decode(
     *,
     origin: Cell | None = None,
     bounds: tuple[int, int, int, int] | None = None,
+    decoding: str = "line",
 ) -> list[Cell]:
-    """Decode one particle into its cell path (SPEC 7.4 decoding)."""
+    """Decode one particle into its cell path (SPEC 7.4 decoding, or the greedy option)."""
     xlo, xhi, ylo, yhi = bounds if bounds is not None else (0, grid.width - 1, 0, grid.height - 1)
     ox, oy = origin if origin is not None else start
     m = len(x) // 2
-    buf = np.empty(((m + 1) * (grid.width + grid.height + 2) + 2, 2), np.int64)
-    n = _decode(np.asarray(x, float), ox, oy, start[0], start[1], target[0], target[1],
-                xlo, xhi, ylo, yhi, grid.connectivity == 8, buf)
+    buf = np.empty(((m + 1) * (grid.width + grid.height + 2) * 2 + 2, 2), np.int64)
+    if decoding == "greedy":
+        n = _greedy_decode(np.asarray(x, float), ox, oy, start[0], start[1], target[0],
+                           target[1], xlo, xhi, ylo, yhi, grid.neighbor_table(), grid.width, buf)
+    else:
+        n = _decode(np.asarray(x, float), ox, oy, start[0], start[1], target[0], target[1],
+                    xlo, xhi, ylo, yhi, grid.connectivity == 8, buf)
     return [(int(buf[i, 0]), int(buf[i, 1])) for i in range(n)]
 
 
@@ -473,6 +571,11 @@ class PSOGlobalParams(PSOParams):
     restarts: int = Field(4, ge=1, le=1000, description="independent swarms; the best is kept")
     vmax: float | None = Field(None, gt=0, description="velocity bound (default: side / 4)")
     time_limit: float | None = Field(None, gt=0, description="stop after this many seconds")
+    decoding: Literal["greedy", "line"] = Field(
+        "greedy",
+        description="'greedy': greedy walks over legal moves between the waypoints (misses "
+        "penalised by distance); 'line': SPEC 7.4 Bresenham lines with obstacle penalties",
+    )
 
 
 @register
@@ -484,7 +587,8 @@ class PSOGlobal(Planner):
 
     def _solve(self, grid, start, goal, rng, result: PlanResult) -> PlanResult:
         p = self.params
-        swarm = SwarmPlanner(PSOParams(**p.model_dump(exclude={"restarts", "vmax", "time_limit"})))
+        swarm = SwarmPlanner(PSOParams(**p.model_dump(
+            exclude={"restarts", "vmax", "time_limit", "decoding"})))
         vmax = p.vmax if p.vmax is not None else max(1.0, max(grid.width, grid.height) / 4)
         t0 = time.perf_counter()
         best: LocalPlan | None = None
@@ -497,7 +601,8 @@ class PSOGlobal(Planner):
             left = None if p.time_limit is None else p.time_limit - (time.perf_counter() - t0)
             if left is not None and left <= 0:
                 break
-            lp = swarm.plan(grid, start, goal, rng, origin=(0, 0), vmax=vmax, time_limit=left)
+            lp = swarm.plan(grid, start, goal, rng, origin=(0, 0), vmax=vmax, time_limit=left,
+                            decoding=p.decoding)
             for k in ("iteration_best", "mean", "arrival_rate"):
                 hist[k].extend(lp.history[k])
             for ib in lp.history["iteration_best"]:

@@ -551,7 +551,16 @@ def run_colony(
                 if leta[e] > -np.inf:
                     w[e] = np.exp(alpha * ltau[e] + beta * leta[e])
 
+        out_of_time = False
+        ran = 0
         for _ant in range(K):
+            if time_limit > 0 and it > 0:
+                with nb.objmode(now_ant="float64"):
+                    now_ant = _now()
+                if now_ant - t_start > time_limit:
+                    out_of_time = True
+                    break
+            ran += 1
             ant_id += 1
             visited[start] = ant_id
             path[0] = start
@@ -799,8 +808,10 @@ def run_colony(
         hist[0, it] = ib_len if ib_n > 0 else np.nan
         hist[1, it] = best_len if best_n > 0 else np.nan
         hist[2, it] = sum_len / arrived if arrived > 0 else np.nan
-        hist[3, it] = arrived / K
+        hist[3, it] = arrived / ran if ran > 0 else 0.0
         iters_done = it + 1
+        if out_of_time:
+            break
         if time_limit > 0:
             with nb.objmode(now="float64"):
                 now = _now()
