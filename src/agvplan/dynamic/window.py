@@ -14,7 +14,6 @@ to a safe neighbour. Every decision other than "continue" is logged as an event.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -446,14 +445,12 @@ class ScrollWindow:
         if self.replan is not None:
             blocked = {gc} | {c for e in est for c in e.track[: self.horizon + 1]}
             blocked -= {agv, self.goal}
-            t0 = time.perf_counter()
             path = self.replan(agv, blocked)
-            dt = time.perf_counter() - t0
             if path is not None and len(path) > 1:
                 return Decision(path[1], path[1:], "global_replan", [
                     {"t": t, "kind": "global_replan",
                      "detail": {**info, "blocked": sorted([list(c) for c in blocked]),
-                                "length": len(path) - 1, "runtime_s": dt}}],
+                                "steps": len(path) - 1}}],
                     used_pso=True, replanned=True)
             info = {**info, "global_replan": "no path"}
         # 4. wait (if safe) or step aside
