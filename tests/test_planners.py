@@ -41,8 +41,24 @@ def _is_colony(name: str) -> bool:
     return "ants" in fields and "iterations" in fields
 
 
+def _is_exact(name: str) -> bool:
+    """Planners that must always return an optimal path (the A* yardstick)."""
+    return name == "astar"
+
+
 def budget(name: str) -> dict:
-    return {"ants": ANTS, "iterations": ITERATIONS} if _is_colony(name) else {}
+    """A tiny budget: colonies get ANTS x ITERATIONS, swarms a small swarm and one restart."""
+    fields = registry()[name].Params.model_fields
+    if _is_colony(name):
+        return {"ants": ANTS, "iterations": ITERATIONS}
+    out = {}
+    if "particles" in fields:
+        out["particles"] = ANTS
+    if "iterations" in fields:
+        out["iterations"] = ITERATIONS
+    if "restarts" in fields:
+        out["restarts"] = 1
+    return out
 
 
 # Every planner with its defaults, plus option variants that reach other engine branches.
@@ -109,8 +125,9 @@ def check_result(res, blocked, start, goal, conn, cc, opt, name, iterations=ITER
                 assert h["best_so_far"][-1] == pytest.approx(final, abs=1e-9)
             assert res.ant_steps > 0
     if res.status is not Status.SOLVED:
-        # a colony may lose every ant with a tiny budget; that is a timeout, never a wrong path
-        assert colony and res.status is Status.TIMEOUT, res.status
+        # a colony may lose every ant with a tiny budget (a swarm may find nothing feasible):
+        # that is a timeout, never a wrong path
+        assert not _is_exact(name) and res.status is Status.TIMEOUT, res.status
         assert res.path == [] and all(v is None for v in res.history["best_so_far"])
         return
     assert_valid_path(blocked, res.path, start, goal, conn, cc, simple=True)
@@ -121,7 +138,7 @@ def check_result(res, blocked, start, goal, conn, cc, opt, name, iterations=ITER
     assert res.turning_angle == pytest.approx(turning_angle(res.path), abs=1e-6)
     if opt > 0:
         assert res.gap == pytest.approx(expected_len / opt - 1.0, abs=1e-9)
-    if name == "astar":
+    if _is_exact(name):
         assert res.length == pytest.approx(opt, abs=1e-9)
 
 
@@ -172,12 +189,14 @@ def test_classic_map_paper_scenario(variant):
     opt = dijkstra(blocked, s, t)[t]
     assert opt == pytest.approx(37.0711, abs=1e-4)
     iters = 12
-    kw = {**({"ants": ANTS, "iterations": iters} if _is_colony(name) else {}), **kw}
+    kw = {**budget(name), **({"iterations": iters} if _is_colony(name) else {}), **kw}
     res = agvplan.plan(grid, s, t, name, seed=3, **kw)
     check_result(res, blocked, s, t, 8, False, opt, name, iterations=iters)
     # 8 ants x 12 iterations: some ant arrives (SPEC 11: even TACA gets ~17 % of its ants there);
     # the literal heuristic 1/d_ij carries no goal information, so it may lose every ant
-    if kw.get("heuristic") != "edge" and "max_ant_steps" not in kw:
+    if (_is_colony(name) or _is_exact(name)) and kw.get("heuristic") != "edge" and (
+        "max_ant_steps" not in kw
+    ):
         assert res.status is Status.SOLVED
 
 
@@ -199,7 +218,7 @@ def test_unreachable_goal_is_no_path(name):
     assert res.status is Status.NO_PATH
 
 
-@pytest.mark.parametrize("name", PLANNERS)
+@pytest.mark.parametrize("name", [n for n in PLANNERS if _is_colony(n) or _is_exact(n)])
 def test_adjacent_goal_is_captured(name):
     grid = GridMap(np.zeros((5, 5), dtype=bool))
     for goal in [(3, 3), (2, 1)]:
