@@ -428,6 +428,15 @@ def ablation_variants() -> list[Variant]:
         else:
             continue
         out.append(Variant(f"{IMPROVED}: {key}={value}", IMPROVED, ((key, value),), what))
+    # the other direction: IACA-ADPA plus one change at a time (IACA-ADPA+ with all the
+    # other changes set back, so with every change set back it is IACA-ADPA itself)
+    changes = [v for v in out if v.algorithm == IMPROVED and v.params]
+    back = tuple(kv for v in changes for kv in v.params)
+    for v in changes:
+        (key, _), = v.params
+        only = tuple(kv for kv in back if kv[0] != key)
+        out.append(Variant(f"{PROPOSED} + {key}={plus[key]!r}", IMPROVED, only,
+                           f"IACA-ADPA with only {key}={plus[key]!r} of IACA-ADPA+"))
     return out
 
 
