@@ -37,7 +37,7 @@ class ColonyParams(BaseModel):
     )
     directed: bool = Field(False, description="deposit on i->j only (default: both directions)")
     time_limit: float | None = Field(
-        None, gt=0, description="stop after this many seconds (checked once per iteration)"
+        None, gt=0, description="stop after this many seconds (checked between ants)"
     )
     smooth_path: bool = Field(
         False,
