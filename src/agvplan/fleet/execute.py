@@ -10,9 +10,11 @@ rests on three rules, applied every step:
    it has left it (or leaves it in the same step when following is allowed, margin 0). For a
    conflict-free schedule this can neither collide nor deadlock, whatever the delays.
 2. **Same-step checks**: no swap and no crossing of diagonals with a move already granted.
-3. **Moving obstacles** (e.g. manned vehicles): each AGV sees their cells now and one step ahead
-   (its window's prediction) and does not enter them; a manned vehicle in turn waits while an
-   AGV stands in its next cell.
+3. **Moving obstacles** (e.g. manned vehicles): each AGV sees their cells now and a few steps
+   ahead (its window's prediction) and does not enter them; a manned vehicle in turn waits while
+   an AGV (or another vehicle) stands in its next cell, and that AGV steps aside to a free
+   neighbour out of the vehicle's way (SPEC 7.3's last resort) and returns to its route cell
+   when the vehicle has passed. Other AGVs never enter a cell where an AGV stands aside.
 
 This is the project's own simple executor: the scroll-window PSO local planner of
 :mod:`agvplan.dynamic` is single-AGV and is not used here (AGVs wait rather than re-plan around
@@ -66,6 +68,15 @@ def _crosses(u: Cell, v: Cell, p: Cell, q: Cell) -> bool:
     return {p, q} == {(v[0], u[1]), (u[0], v[1])}
 
 
+def _safe(a: Cell, c: Cell, taken: set, danger: set, moves: list) -> bool:
+    """Whether the move ``a -> c`` avoids taken cells, vehicles' cells, swaps and crossings."""
+    return (
+        c not in taken
+        and c not in danger
+        and not any(_crosses(a, c, u, v) or (u, v) == (c, a) for u, v in moves)
+    )
+
+
 def count_collisions(paths: Sequence[Sequence[Cell | None]]) -> int:
     """Vertex, swap and crossing collisions among trajectories (``None`` = absent)."""
     horizon = max((len(p) for p in paths), default=0)
@@ -110,8 +121,8 @@ def execute_schedule(
     delay_prob : float
         Probability that an AGV that could move is held for one step (a random delay).
     obstacles : list of timed paths
-        Moving obstacles; each follows its path (waiting while an AGV blocks its next cell) and
-        disappears after its last cell.
+        Moving obstacles; each follows its path (``None`` = not on the map yet), waits while an
+        AGV or another vehicle blocks its next cell, and disappears after its last cell.
     margin : int
         The schedule's safety margin; >= 1 forbids following during execution too.
     """
@@ -146,45 +157,68 @@ def execute_schedule(
     done = [len(r[0]) == 1 for r in routes]
     paths = [[r[0][0]] for r in routes]
     obs_ptr = [0] * len(obstacles)
-    obs_tracks: list[list[Cell | None]] = [[tuple(o[0]) if o else None] for o in obstacles]
+    obs_tracks: list[list[Cell | None]] = [
+        [tuple(o[0]) if o and o[0] is not None else None] for o in obstacles
+    ]
     planned_soc = sum(a.cost for a in agents)
     horizon = max([len(a.path) for a in agents] + [len(o) for o in obstacles] + [1])
     limit = max_steps if max_steps is not None else 4 * horizon + 200
     delays = waits_for_others = waits_for_obstacles = 0
     finish = [a.cost if done[i] else -1 for i, a in enumerate(agents)]
+    grid = result.instance.grid
+    side: list[Cell | None] = [None] * len(agents)  # where an AGV stands aside, off its route
+    side_steps = 0
     t = 0
     stalled = 0
-    while t < limit and not all(done):
-        pos = [routes[i][0][ptr[i]] for i in range(len(agents))]
+    while t < limit and not (all(done) and not any(side)):
+        pos = [side[i] or routes[i][0][ptr[i]] for i in range(len(agents))]
         occupied = set(pos) | set(parked)
+        side_cells = {c for c in side if c is not None}
+        mv_blocked: set[Cell] = set()  # AGV cells a manned vehicle waits for
+        mv_ahead: set[Cell] = set()  # the next cells of every vehicle on the map
         # 1. moving obstacles: advance unless an AGV stands in the next cell
         now_obs: set[Cell] = set()
         next_obs: set[Cell] = set()
         obs_moves: list[tuple[Cell, Cell]] = []
+        obs_now = {tuple(o[obs_ptr[j]]) for j, o in enumerate(obstacles)
+                   if obs_ptr[j] < len(o) and o[obs_ptr[j]] is not None}
         for j, o in enumerate(obstacles):
             if obs_ptr[j] >= len(o):
                 obs_tracks[j].append(None)
                 continue
-            cur = tuple(o[obs_ptr[j]])
-            now_obs.add(cur)
+            cur = None if o[obs_ptr[j]] is None else tuple(o[obs_ptr[j]])
             if obs_ptr[j] + 1 >= len(o):
                 obs_ptr[j] += 1  # leaves the scene after its last cell
                 obs_tracks[j].append(None)
+                if cur is not None:
+                    now_obs.add(cur)
                 continue
-            nxt = tuple(o[obs_ptr[j] + 1])
-            if nxt in occupied:
-                next_obs.add(cur)
+            nxt = None if o[obs_ptr[j] + 1] is None else tuple(o[obs_ptr[j] + 1])
+            if cur is not None:
+                now_obs.add(cur)
+            if cur is not None:
+                mv_ahead.update(
+                    tuple(c) for c in o[obs_ptr[j] : obs_ptr[j] + 4] if c is not None
+                )
+            if nxt is not None and nxt != cur and (
+                nxt in occupied or nxt in obs_now or nxt in next_obs
+            ):
+                if nxt in occupied:
+                    mv_blocked.add(nxt)
+                next_obs.add(cur)  # waits (an obstacle never waits while absent)
                 obs_tracks[j].append(cur)
                 continue
             obs_ptr[j] += 1
-            next_obs.add(nxt)
-            obs_moves.append((cur, nxt))
+            if nxt is not None:
+                next_obs.add(nxt)
+                if cur is not None and nxt != cur:
+                    obs_moves.append((cur, nxt))
             obs_tracks[j].append(nxt)
         # 2. AGV candidates
         want: dict[int, Cell] = {}
         dep_on: dict[int, int] = {}
         for i, (cells, _, dep) in enumerate(routes):
-            if done[i]:
+            if done[i] or side[i] is not None:
                 continue
             k = ptr[i]
             if t < dep[k] or t < arrived_at[i] + services[i][k]:
@@ -206,7 +240,8 @@ def execute_schedule(
             ):
                 waits_for_obstacles += 1
                 continue
-            if target in parked:
+            if target in parked or target in side_cells:
+                waits_for_others += 1
                 continue
             if delay_prob > 0 and rng.random() < delay_prob:
                 delays += 1
@@ -234,16 +269,41 @@ def execute_schedule(
                     changed = True
                     break
                 granted.append(i)
-        # 4. apply
+        # 4. step aside for a manned vehicle that waits for this AGV, and come back after
+        after = {i: (want[i] if i in moving else pos[i]) for i in range(len(agents))}
+        taken = set(after.values()) | set(parked)
+        danger = now_obs | next_obs | mv_ahead
+        moves = [(pos[i], want[i]) for i in moving] + obs_moves
+
+        aside: dict[int, Cell] = {}
+        for i in range(len(agents)):
+            if i in moving:
+                continue
+            if pos[i] in mv_blocked:
+                for x, y, _ in grid.neighbors(*pos[i]):
+                    if _safe(pos[i], (x, y), taken, danger, moves):
+                        aside[i] = (x, y)
+                        break
+            elif side[i] is not None and _safe(pos[i], routes[i][0][ptr[i]], taken, danger, moves):
+                aside[i] = routes[i][0][ptr[i]]
+            if i in aside:
+                taken.discard(pos[i])
+                taken.add(aside[i])
+                moves.append((pos[i], aside[i]))
+        # 5. apply
         for i in moving:
             ptr[i] += 1
             arrived_at[i] = t + 1
             if ptr[i] == len(routes[i][0]) - 1:
                 done[i] = True
                 finish[i] = t + 1
+        for i, c in aside.items():
+            back = c == routes[i][0][ptr[i]]
+            side[i] = None if back else c
+            side_steps += not back
         for i in range(len(agents)):
-            paths[i].append(routes[i][0][ptr[i]])
-        stalled = 0 if moving or want else stalled + 1
+            paths[i].append(side[i] or routes[i][0][ptr[i]])
+        stalled = 0 if moving or want or aside else stalled + 1
         t += 1
         if stalled > horizon + 50:
             break
@@ -263,6 +323,7 @@ def execute_schedule(
         "injected_delays": delays,
         "waits_for_other_agvs": waits_for_others,
         "waits_for_obstacles": waits_for_obstacles,
+        "side_steps": side_steps,
         "delay_prob": delay_prob,
         "deadlock": not all(done),
     }

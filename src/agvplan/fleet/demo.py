@@ -1,0 +1,166 @@
+"""The terminal demo (issue 5, point 8): a small generated container terminal, a handful of
+AGVs serving quay cranes and yard blocks, ITW planning, execution with random delays and two
+manned vehicles crossing the apron, and a folder with the GIF, the schedule and a short report.
+
+``agvplan demo`` (``cli/demo.py``) calls :func:`run_terminal_demo` and prints its summary.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agvplan.fleet.execute import execute_schedule
+from agvplan.fleet.instance import dump_fleet_yaml
+from agvplan.fleet.itw import plan_fleet
+from agvplan.fleet.schedule import atomic_write_text
+from agvplan.fleet.terminal import TerminalLayout, make_tasks, make_terminal, terminal_instance
+from agvplan.io.movingai import write_movingai_map
+
+__all__ = ["run_terminal_demo", "manned_vehicles"]
+
+Cell = tuple[int, int]
+
+
+def manned_vehicles(layout: TerminalLayout, start_times: tuple[int, int] = (8, 30)):
+    """Two manned vehicles crossing the apron: one along a driving lane from west to east, one
+    from the quay down to the yard front and back, as timed paths (``None`` before they
+    enter the apron)."""
+    g = layout.grid
+    y_lane = (layout.rows["driving"][0] + layout.rows["driving"][1]) // 2
+    east = [(x, y_lane) for x in range(g.width)]
+    x_col = (layout.qc_points[0][0] + layout.qc_points[-1][0]) // 2
+    if len(layout.qc_points) == 1:
+        x_col = min(g.width - 2, layout.qc_points[0][0] + 3)
+    y0, y1 = layout.rows["qc_interchange"][0], layout.rows["driving"][1]
+    down = [(x_col, y) for y in range(y0, y1 + 1)]
+    tour = down + down[-2::-1]
+    return [[None] * start_times[0] + east, [None] * start_times[1] + tour]
+
+
+def run_terminal_demo(
+    out_dir: str | Path = "agvplan-demo",
+    *,
+    cranes: int = 2,
+    blocks: int = 3,
+    agvs: int = 5,
+    tasks: int = 8,
+    delay_prob: float = 0.05,
+    seed: int = 0,
+    planner: str = "iaca-adpa",
+    planner_params: dict[str, Any] | None = None,
+    gif: bool = True,
+) -> dict[str, Any]:
+    """Run the demo and write ``out_dir``/{terminal.map, fleet.yaml, schedule.json,
+    execution.json, terminal.png, fleet.gif, report.md}.
+
+    Returns
+    -------
+    dict
+        ``summary`` (printable lines), the plan and execution metrics and the files written.
+    """
+    t0 = time.perf_counter()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    layout = make_terminal(cranes, blocks)
+    rng = np.random.default_rng(seed)
+    inst = terminal_instance(layout, agvs, make_tasks(layout, tasks, rng))
+    inst.map_path = "terminal.map"
+    files = []
+    write_movingai_map(layout.grid, out / "terminal.map")
+    dump_fleet_yaml(inst, out / "fleet.yaml", "terminal.map")
+    files += ["terminal.map", "fleet.yaml"]
+    params = {"ants": 40, "iterations": 40} if planner_params is None else planner_params
+    result = plan_fleet(inst, "itw", planner=planner, planner_params=params, seed=seed)
+    result.write_json(out / "schedule.json")
+    files.append("schedule.json")
+    manned = manned_vehicles(layout)
+    ex = execute_schedule(result, delay_prob=delay_prob, seed=seed, obstacles=manned)
+    atomic_write_text(
+        out / "execution.json",
+        json.dumps(
+            {
+                "metrics": ex.metrics,
+                "agvs": [
+                    {"id": a.spec.id, "path": [list(c) for c in p]}
+                    for a, p in zip([a for a in result.agents if a.solved], ex.paths, strict=True)
+                ],
+                "manned_vehicles": [[list(c) if c else None for c in o] for o in ex.obstacles],
+            }
+        )
+        + "\n",
+    )
+    files.append("execution.json")
+    # figures: the only place the core reaches into agvplan.viz (lazily, for the demo's files)
+    from agvplan.viz.fleet import animate_fleet, plot_terminal
+
+    plot_terminal(layout, out / "terminal.png", result.paths())
+    files.append("terminal.png")
+    if gif:
+        ids = [str(a.spec.id).removeprefix("agv") for a in result.agents if a.solved]
+        animate_fleet(layout.grid, ex.paths, out / "fleet.gif", ids=ids, obstacles=ex.obstacles,
+                      title="ITW plan, executed with delays + 2 manned vehicles")
+        files.append("fleet.gif")
+    m = result.metrics()
+    e = ex.metrics
+    g = layout.grid
+    summary = [
+        f"terminal {g.width}x{g.height}: {cranes} quay cranes, {blocks} yard blocks, "
+        f"{agvs} AGVs, {tasks} container moves",
+        f"ITW ({planner}): {m['n_solved']}/{m['n_agents']} AGVs scheduled, makespan "
+        f"{m['makespan']}, sum of costs {m['sum_of_costs']} (lower bound "
+        f"{m['sum_of_costs_lower_bound']}), total wait {m['total_wait']}, planning "
+        f"{m['planning_time_s']:.2f} s",
+        f"conflicts resolved: {m['conflicts_resolved']}",
+        f"execution (delay p={delay_prob}, 2 manned vehicles): {e['completed']}/{e['n_agents']} "
+        f"arrived, collisions {e['collisions']}, makespan {e['makespan']} (planned "
+        f"{e['planned_makespan']}), delays cost {e['delay_cost']} steps",
+        f"files in {out}/: {', '.join(files + ['report.md'])}",
+    ]
+    report = [
+        "# agvplan terminal demo",
+        "",
+        "A generated automated container terminal (quay wall, QC interchange lanes, buffer lanes,",
+        "driving lanes, yard blocks perpendicular to the quay with handover bays at their sea-side",
+        "ends). Each AGV serves its container moves (discharge: quay crane to block; loading:",
+        "block to quay crane) with service times at the handover points, then returns to its",
+        "depot. ITW (SPEC 8.3) plans the fleet; the schedule is then executed with random delays",
+        "and two manned vehicles crossing the apron, which the AGVs see as moving obstacles.",
+        "",
+        "## Summary",
+        "",
+        *[f"- {line}" for line in summary[:-1]],
+        "",
+        "## Plan metrics",
+        "",
+        "| metric | value |",
+        "|---|---|",
+        *[f"| {k} | {v} |" for k, v in m.items()],
+        "",
+        "## Execution metrics",
+        "",
+        "| metric | value |",
+        "|---|---|",
+        *[f"| {k} | {v} |" for k, v in e.items()],
+        "",
+        "Files: " + ", ".join(f"`{f}`" for f in files),
+        "",
+        f"Wall time: {time.perf_counter() - t0:.1f} s.",
+        "",
+    ]
+    atomic_write_text(out / "report.md", "\n".join(report))
+    files.append("report.md")
+    return {
+        "summary": summary,
+        "out_dir": str(out),
+        "files": files,
+        "plan": m,
+        "execution": e,
+        "solved": bool(m["solved"]),
+        "collisions": int(e["collisions"]),
+        "wall_time_s": round(time.perf_counter() - t0, 3),
+    }
