@@ -1,7 +1,7 @@
 """Dynamic test scenarios relative to the actual global path P (SPEC 7.5) and random crossings.
 
-* ``head-on``: the longest straight run of >= 6 cells of P; an obstacle at its far end moving
-  against the run. [R] It appears when the AGV enters the run (t = 0 when the run starts at S,
+* ``head-on``: a straight run of >= 6 cells of P (the longest one, or [R] for variety a random
+  one in half the scenarios); an obstacle at its far end moving against the run. [R] It appears when the AGV enters the run (t = 0 when the run starts at S,
   as in SPEC 7.5) so the two meet inside the run.
 * ``side``: P[j] (j near |P|/2) with 3 free cells along a perpendicular n; the obstacle starts
   at P[j] + 3n at t = j - 3 moving -n, so it reaches P[j] when the AGV would. [R] It must
@@ -74,11 +74,11 @@ def _rest_cell(grid: GridMap, start: Cell, v: Cell) -> Cell:
 def _head_on(grid: GridMap, P: list[Cell], rng: np.random.Generator, radius: int):
     runs = [(a, b) for a, b in _runs(P) if b - a + 1 >= 6]
     if not runs:
-        runs = sorted(_runs(P), key=lambda r: r[0] - r[1])[:1]
-        runs = [r for r in runs if r[1] - r[0] + 1 >= 4]
-    if not runs:
         return None
-    a, b = runs[int(rng.integers(len(runs)))] if len(runs) > 1 else runs[0]
+    if rng.random() < 0.5:
+        a, b = max(runs, key=lambda r: (r[1] - r[0], -r[0]))
+    else:
+        a, b = runs[int(rng.integers(len(runs)))]
     d = (P[a + 1][0] - P[a][0], P[a + 1][1] - P[a][1])
     return [{"id": "head", "start": list(P[b]), "velocity": [-d[0], -d[1]], "appear": a}]
 
