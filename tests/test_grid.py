@@ -230,11 +230,6 @@ def test_with_moves_keeps_occupancy():
     assert g.with_moves(connectivity=4).connectivity == 4
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="core bug: GridMap.check_cell truncates non-integer coordinates with int() "
-    "(grid.py check_cell) instead of rejecting them",
-)
 @pytest.mark.parametrize("cell", [(1.7, 2), (1, 2.5)])
 def test_check_cell_rejects_non_integer_coordinates(cell):
     with pytest.raises(InputError):

@@ -10,6 +10,7 @@ convert through :meth:`GridMap.to_paper`, :meth:`GridMap.from_paper`, :meth:`Gri
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Iterable, Sequence
 
 import numpy as np
@@ -146,9 +147,9 @@ class GridMap:
     def check_cell(self, cell: Sequence[int], what: str = "cell") -> Cell:
         """Validate a user-given cell: on the map and free, else :class:`InputError`."""
         try:
-            x, y = (int(cell[0]), int(cell[1]))
             if len(cell) != 2:
                 raise ValueError
+            x, y = (operator.index(cell[0]), operator.index(cell[1]))
         except (TypeError, ValueError, IndexError):
             raise InputError(f"{what} must be two integers x,y, got {cell!r}") from None
         if not self.in_bounds(x, y):

@@ -47,7 +47,9 @@ class ColonyParams(BaseModel):
     max_ant_steps: int | None = Field(
         None,
         ge=1,
-        description="moves an ant may make before it gives up (default 4 * (width + height))",
+        description="moves an ant may make before it gives up, dropped without pheromone "
+        "rules (default 10 * (width + height): never binds on 20x20 maps, where an ant cannot "
+        "make more than free cells + rollback budget moves)",
     )
 
 
@@ -165,7 +167,7 @@ class Colony(Planner):
         iopt[engine.I_ITERATIONS] = p.iterations
         iopt[engine.I_BUDGET] = max(grid.width, grid.height)
         iopt[engine.I_DIRECTED] = int(p.directed)
-        iopt[engine.I_MAX_STEPS] = p.max_ant_steps or 4 * (grid.width + grid.height)
+        iopt[engine.I_MAX_STEPS] = p.max_ant_steps or 10 * (grid.width + grid.height)
         fopt[engine.F_Q] = p.Q
         fopt[engine.F_TAU0] = p.tau0
         fopt[engine.F_FLOOR] = p.tau_floor

@@ -295,12 +295,31 @@ def smooth(path, n, nbr, width, costs, eight, pos):  # pragma: no cover - compil
 
 
 @nb.njit(cache=True)
-def _elbow_mutation(path, n, nbr, width, costs, rng, mark, stamp):  # pragma: no cover
+def _fitness(L, B, E, wL, wB, wE, L_wst, B_wst, E_wst):  # pragma: no cover - compiled
+    """IACA path fitness F_k (SPEC 5.4): 1 for the best conceivable path, 0 for the worst."""
+    s = 0.0
+    if L_wst > 0:
+        s += wL * L / L_wst
+    if B_wst > 0:
+        s += wB * B / B_wst
+    if E_wst > 0:
+        s += wE * E / E_wst
+    low = np.exp(-(wL + wB + wE))
+    if low >= 1.0:
+        return 1.0
+    return (np.exp(-s) - low) / (1.0 - low)
+
+
+@nb.njit(cache=True)
+def _elbow_mutation(
+    path, n, nbr, width, costs, rng, mark, stamp, near_free, fw, worst
+):  # pragma: no cover
     """IACA elbow mutation (SPEC 5.6) of ``path[:n]`` in place; returns the new node count.
 
     Picks a random triple of consecutive inflection points (P1, P2, P3) and moves P2 to
-    P1 + P3 - P2; accepted when the rebuilt path is legal and simple and has fewer turns
-    (its length is unchanged, so this is the fitness improvement)."""
+    P1 + P3 - P2; accepted when the rebuilt path is legal and simple and its fitness F
+    (weights ``fw`` = (w_L, w_B, w_E), running maxima ``worst``) improves. The length is
+    unchanged by construction, so turns and obstacle proximity decide."""
     # inflection point indices (start and goal count)
     idx = np.empty(n, np.int64)
     m = 0
@@ -352,9 +371,13 @@ def _elbow_mutation(path, n, nbr, width, costs, rng, mark, stamp):  # pragma: no
         mark[new[k]] = stamp
     for k in range(i3 + 1, n):
         new[k] = path[k]
-    _, old_turns = path_stats(path, n, width, costs)
+    length, old_turns = path_stats(path, n, width, costs)
     _, new_turns = path_stats(new, n, width, costs)
-    if new_turns >= old_turns:
+    f_old = _fitness(length, old_turns, _near_count(path, n, near_free),
+                     fw[0], fw[1], fw[2], worst[0], worst[1], worst[2])
+    f_new = _fitness(length, new_turns, _near_count(new, n, near_free),
+                     fw[0], fw[1], fw[2], worst[0], worst[1], worst[2])
+    if not f_new > f_old:
         return n
     for k in range(n):
         path[k] = new[k]
@@ -525,7 +548,8 @@ def run_colony(
     L_wst = 0.0
     B_wst = 0.0
     E_wst = 0.0
-    fit_norm = 1.0 - np.exp(-(wL + wB + wE))
+    fw = np.zeros(3)
+    worst = np.zeros(3)
     ant_id = 0
     t_start = 0.0
     if time_limit > 0:
@@ -694,8 +718,15 @@ def run_colony(
                 changed = n2 != n
                 n = n2
             if elbow and n >= 3 and rng.random() < p_mut:
+                if changed:
+                    _fill_dirs(path, n, width, pdir)
+                # running maxima including this ant, so that F is defined for it
+                fw[0], fw[1], fw[2] = wL, wB, wE
+                worst[0] = max(L_wst, L)
+                worst[1] = max(B_wst, _turns(pdir, n))
+                worst[2] = max(E_wst, _near_count(path, n, near_free))
                 mstamp += 1
-                _elbow_mutation(path, n, nbr, width, costs, rng, mark, mstamp)
+                _elbow_mutation(path, n, nbr, width, costs, rng, mark, mstamp, near_free, fw, worst)
                 mstamp += 1
                 changed = True
             if changed:
@@ -719,15 +750,7 @@ def run_colony(
                     L_wst = max(L_wst, L)
                     B_wst = max(B_wst, B)
                     E_wst = max(E_wst, E)
-                    s = 0.0
-                    if L_wst > 0:
-                        s += wL * L / L_wst
-                    if B_wst > 0:
-                        s += wB * B / B_wst
-                    if E_wst > 0:
-                        s += wE * E / E_wst
-                    F = (np.exp(-s) - np.exp(-(wL + wB + wE))) / fit_norm if fit_norm > 0 else 1.0
-                    amount = Q * F
+                    amount = Q * _fitness(L, B, E, wL, wB, wE, L_wst, B_wst, E_wst)
                 else:
                     amount = Q / L
                 _deposit(delta, nbr, path, pdir, n, amount, directed)

@@ -10,6 +10,7 @@ reviewers who read the paper's "IACA" this way; ``iaca`` (Wu et al. 2019) stays 
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import numpy as np
 from pydantic import Field
@@ -23,6 +24,9 @@ __all__ = ["IACAGrid", "IACAGridParams"]
 class IACAGridParams(ColonyParams):
     """Parameters of IACA-grid (SPEC 5, fallback option)."""
 
+    heuristic: Literal["turn"] = Field(  # type: ignore[assignment]
+        "turn", description="the turning-cost heuristic (the only one this variant has)"
+    )
     alpha: float = Field(1.0, ge=0, description="pheromone exponent")
     beta: float = Field(4.0, ge=0, description="heuristic exponent")
     zeta: float = Field(0.9, ge=0, lt=1, description="retention (1 - evaporation)")
