@@ -170,7 +170,12 @@ def execute_schedule(
     side_steps = 0
     t = 0
     stalled = 0
-    while t < limit and not (all(done) and not any(side)):
+    def busy() -> bool:
+        return not all(done) or any(side) or any(
+            obs_ptr[j] < len(o) for j, o in enumerate(obstacles)
+        )
+
+    while t < limit and busy():
         pos = [side[i] or routes[i][0][ptr[i]] for i in range(len(agents))]
         occupied = set(pos) | set(parked)
         side_cells = {c for c in side if c is not None}

@@ -2,7 +2,7 @@
 
 Fleet YAML (paths relative to the YAML file)::
 
-    map: terminal.map          # any format agvplan.load_map reads
+    map: terminal.map          # any format agvplan.load_map reads, or a built-in map name
     connectivity: 8            # 8 (default) or 4
     agvs:
       - id: agv0
@@ -25,6 +25,7 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from agvplan.api import builtin_map, builtin_maps
 from agvplan.errors import InputError
 from agvplan.grid import GridMap
 from agvplan.io.maps import load_map
@@ -159,14 +160,18 @@ def load_fleet_yaml(path: str | Path, *, connectivity: int | None = None) -> Fle
         err = exc.errors()[0]
         loc = ".".join(str(p) for p in err.get("loc", ()))
         raise InputError(f"{path}: field {loc or '?'}: {err.get('msg', 'invalid')}") from None
+    moves = {
+        "connectivity": connectivity or model.connectivity,
+        "corner_cutting": model.corner_cutting,
+    }
     map_path = Path(model.map)
     if not map_path.is_absolute():
         map_path = path.parent / map_path
-    grid = load_map(
-        map_path,
-        connectivity=connectivity or model.connectivity,
-        corner_cutting=model.corner_cutting,
-    )
+    if not map_path.exists() and model.map in builtin_maps():
+        grid = builtin_map(model.map, **moves)
+        map_path = Path(model.map)
+    else:
+        grid = load_map(map_path, **moves)
     agents = [
         AgentSpec(
             id=a.id,

@@ -295,7 +295,8 @@ class _FleetPlanner:
             elif base_cells is not None:
                 chosen = self.itw_agent(res, i, spec, base_cells, base_goals, mw)
             if chosen is None:
-                sched.status = "failed"
+                sched.status = "failed"  # it stays where it is: its start, for ever
+                res.add(i, np.array([g.index(*spec.start)]), np.array([0]), np.array([INF]))
                 route = base_cells if base_cells is not None else self.shortest_route(spec)[0]
                 b = self.blockers_on(res, route, i)
                 if b:

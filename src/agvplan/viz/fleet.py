@@ -77,41 +77,49 @@ def animate_fleet(
     ids = list(ids) if ids is not None else list(range(len(paths)))
     colors = _colors(len(paths))
     fig, ax = new_map_figure(grid, max_inches=max_inches)
+    fig.set_dpi(80)
     canvas = FigureCanvasAgg(fig)
     plot_grid(ax, grid)
+    if title:
+        ax.set_title(title, fontsize=9)
+    clock = ax.text(0.01, 0.99, "", transform=ax.transAxes, ha="left", va="top", fontsize=8,
+                    zorder=8, bbox={"facecolor": "white", "alpha": 0.8, "pad": 1.5})
     canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)  # static map drawn once, frames blitted on it
     bbox = ax.get_window_extent()
     cell_pts = bbox.width / grid.width * 72.0 / fig.dpi
     fs = max(3.0, min(10.0, 0.42 * cell_pts))
     frames = []
-    artists: list[Any] = []
     for t in times:
-        for a in artists:
-            a.remove()
-        artists = []
+        canvas.restore_region(background)
+        artists: list[Any] = []
         for i, p in live:
             x, y = _at(p, t)
             tx = [_at(p, s)[0] for s in range(max(0, t - trail), t + 1)]
             ty = [_at(p, s)[1] for s in range(max(0, t - trail), t + 1)]
             artists += ax.plot(tx, ty, "-", color=colors[i], alpha=0.45, linewidth=2)
             waiting = t > 0 and _at(p, t - 1) == (x, y) and t < len(p) - 1
-            disc = Circle((x, y), 0.42, facecolor=colors[i], zorder=5,
-                          edgecolor="red" if waiting else "black",
-                          linewidth=2.0 if waiting else 0.6)
-            ax.add_patch(disc)
-            artists.append(disc)
+            artists.append(Circle((x, y), 0.42, facecolor=colors[i], zorder=5,
+                                  edgecolor="red" if waiting else "black",
+                                  linewidth=2.0 if waiting else 0.6))
             artists.append(ax.text(x, y, str(ids[i]), ha="center", va="center", fontsize=fs,
                                    zorder=6, color="white", fontweight="bold"))
         for o in obstacles:
-            if o:
-                x, y = _at(o, t)
-                r = Rectangle((x - 0.45, y - 0.45), 0.9, 0.9, color="black", zorder=7)
-                ax.add_patch(r)
-                artists.append(r)
-        ax.set_title(f"{title}  t = {t}".strip(), fontsize=9)
-        canvas.draw()
+            c = o[t] if t < len(o) else None
+            if c is not None:
+                artists.append(Rectangle((c[0] - 0.45, c[1] - 0.45), 0.9, 0.9, color="black",
+                                         zorder=7))
+        clock.set_text(f"t = {t}")
+        artists.append(clock)
+        for a in artists:
+            if a is not clock and a.axes is None:
+                ax.add_artist(a)
+            ax.draw_artist(a)
         buf = np.asarray(canvas.buffer_rgba())[:, :, :3]
         frames.append(Image.fromarray(buf.copy()).convert("P", palette=Image.ADAPTIVE))
+        for a in artists:
+            if a is not clock:
+                a.remove()
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".gif", dir=out.parent or ".")
     os.close(fd)
     try:
