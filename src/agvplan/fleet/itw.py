@@ -184,9 +184,8 @@ class _FleetPlanner:
             raise InputError(f"restarts must be >= 0, got {restarts}")
         self.restarts = int(restarts)
         self.rng = np.random.default_rng(seed)
-        self.router = (
-            _Router(planner, planner_params, self.rng) if method in ("itw", "independent") else None
-        )
+        router = _Router(planner, planner_params, self.rng)  # validates name and parameters
+        self.router = router if method in ("itw", "independent") else None
         self._dist_cache: dict[int, np.ndarray] = {}
 
     # -- distances (exact step counts; also the SoC lower bound)
