@@ -152,3 +152,22 @@ def test_movingai_margin_one():
     d = shared() / "movingai" / "mapf" / "random-32-32-10"
     inst = load_scen_instance(d / "random-32-32-10.map", d / "random-32-32-10-random-1.scen", 50)
     check_result(inst, plan_fleet(inst, "sipp", margin=1), 1)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_generated_terminals(seed):
+    from agvplan.fleet.terminal import make_tasks, make_terminal, terminal_instance
+
+    rng = np.random.default_rng(seed)
+    q, b = int(rng.integers(1, 4)), int(rng.integers(2, 6))
+    lay = make_terminal(q, b, connectivity=int(rng.choice([4, 8])))
+    n = int(rng.integers(2, min(10, len(lay.depots)) + 1))
+    inst = terminal_instance(lay, n, make_tasks(lay, int(rng.integers(n, 3 * n)), rng))
+    services = [a.services for a in inst.agents]
+    for method in ("itw", "sipp"):
+        margin = seed % 2
+        d = plan_fleet(inst, method, margin=margin, planner_params=FAST, seed=seed).to_dict()
+        errs = validate(lay.grid.blocked, d["agents"], connectivity=lay.grid.connectivity,
+                        margin=margin, services=services)
+        assert errs == [], errs[:5]
+        assert d["metrics"]["solved"]  # measured: all 6 x 2 solved
