@@ -117,6 +117,18 @@ def test_head_on_collision_replans_locally_with_pso():
     assert res.metrics["local_replans"] >= 1
 
 
+def test_literal_spec_options_answer_a_first_sighting_at_once():
+    # SPEC 7.3 literally: a newly seen obstacle (v = 0) on the path -> head-on handling now
+    g = _grid(OPEN)
+    res = run(g, (0, 3), (11, 3), [Obstacle("f", 0, start=(9, 3), velocity=(-1, 0))], ROW3,
+              defer_unknown=False, pass_first=False, cautious=False)
+    first = res.events[0]
+    assert first["detail"]["class"] == "stationary" and first["t"] == 3
+    assert first["kind"] in ("block_bypass", "global_replan")
+    assert res.scenario["defer_unknown"] is False
+    assert res.collisions == 0 and res.reached
+
+
 def test_stationary_obstacle_block_and_bypass():
     g = _grid(OPEN)
     res = run(g, (0, 3), (11, 3), [Obstacle("s", 0, start=(6, 3), velocity=(0, 0))], ROW3)

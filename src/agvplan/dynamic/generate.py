@@ -12,7 +12,9 @@
 * ``random``: 1-3 obstacles crossing P at random cells and angles, timed to reach the crossing
   cell when the AGV would (some as straight waypoint lists that vanish); crossers that would
   stop for good on P are skipped. Some obstacles are stationary on P, present before the AGV
-  comes within 2R of them.
+  comes within 2R of them. [R] No obstacle appears within 2 cells of the AGV's planned cells
+  around its appearance time (an obstacle materialising on the AGV is unavoidable for any
+  sensor-based controller).
 
 Each scenario is a plain dict in the YAML schema of :mod:`agvplan.dynamic.scenario`.
 """
@@ -121,6 +123,13 @@ def _unreachable(grid: GridMap, P: list[Cell], rng: np.random.Generator, radius:
     return [{"id": "blocker", "start": list(P[k]), "velocity": [-d[0], -d[1]], "appear": appear}]
 
 
+def _clear_of_path(P: list[Cell], cell: Cell, t: int, reach: int = 3, gap: int = 2) -> bool:
+    """[R] No pop-up next to the AGV: ``cell`` is more than ``gap`` cells (Chebyshev) from the
+    planned AGV cells ``P[t - reach .. t + reach]`` at its appearance time ``t``."""
+    lo, hi = max(0, t - reach), min(len(P) - 1, t + reach)
+    return all(max(abs(cell[0] - c[0]), abs(cell[1] - c[1])) > gap for c in P[lo : hi + 1])
+
+
 def _random(grid: GridMap, P: list[Cell], rng: np.random.Generator, radius: int):
     obs: list[dict[str, Any]] = []
     n = int(rng.integers(1, 4))
@@ -134,14 +143,14 @@ def _random(grid: GridMap, P: list[Cell], rng: np.random.Generator, radius: int)
         if rng.random() < 0.15:
             # a stationary obstacle on P, there before the AGV comes within 2R of it
             appear = int(rng.integers(0, max(1, j - 2 * radius)))
-            if j - appear >= 2 * radius:
+            if j - appear >= 2 * radius and _clear_of_path(P, P[j], appear):
                 obs.append({"id": oid, "start": list(P[j]), "velocity": [0, 0], "appear": appear})
             continue
         v = DIRECTIONS[int(rng.integers(8))]
         k = int(rng.integers(2, 6))
         s = (P[j][0] - k * v[0], P[j][1] - k * v[1])
         appear = j - k
-        if appear < 0 or not _line_ok(grid, s, v, k) or P[appear] == s:
+        if appear < 0 or not _line_ok(grid, s, v, k) or not _clear_of_path(P, s, appear):
             continue
         if _rest_cell(grid, s, v) in P:
             continue  # crossers pass through: one that stops for good on P is a blocker

@@ -65,6 +65,9 @@ class SimResult:
     collision_log: list[dict[str, Any]]
     global_path: list[Cell]
     records: list[StepRecord] = field(default_factory=list)
+    #: Wall-clock seconds of every decision by category: ``plain`` (no planner ran),
+    #: ``pso`` (PSO local planning, no global re-plan), ``global`` (a global re-plan ran).
+    decision_s: dict[str, list[float]] = field(default_factory=dict)
 
     @property
     def steps(self) -> int:
@@ -173,6 +176,8 @@ def simulate(
     side_wait_limit: int | None = None,
     pso: PSOParams | None = None,
     cautious: bool = True,
+    defer_unknown: bool = True,
+    pass_first: bool = True,
     max_steps: int | None = None,
     seed: int = 0,
     record: bool = False,
@@ -191,7 +196,7 @@ def simulate(
         Global re-planning with the scenario's planner (default) or exact A* (SPEC 7.3 option).
     global_path : sequence of cells, optional
         Use this P instead of planning it.
-    radius, horizon, side_wait_limit, pso, cautious
+    radius, horizon, side_wait_limit, pso, cautious, defer_unknown, pass_first
         Scroll-window settings, see :class:`~agvplan.dynamic.window.ScrollWindow`.
     max_steps : int, optional
         T_max (default ``4 |P|``, SPEC 7.1).
@@ -215,6 +220,8 @@ def simulate(
             "connectivity": grid.connectivity, "corner_cutting": grid.corner_cutting,
             "start": list(start), "goal": list(goal), "planner": algorithm,
             "planner_seed": planner_seed, "replan": replan, "seed": seed, "radius": radius,
+            "horizon": radius if horizon is None else horizon, "cautious": cautious,
+            "defer_unknown": defer_unknown, "pass_first": pass_first,
             **(scenario_info or {})}
     ids = [o.id for o in obstacles]
     if P is None:
@@ -230,7 +237,8 @@ def simulate(
     info["max_steps"] = T
     window = ScrollWindow(
         grid, goal, radius=radius, horizon=horizon, side_wait_limit=side_wait_limit, pso=pso,
-        cautious=cautious, replan=_replanner(grid, goal, algorithm, planner_params, replan, rng),
+        cautious=cautious, defer_unknown=defer_unknown, pass_first=pass_first,
+        replan=_replanner(grid, goal, algorithm, planner_params, replan, rng),
         rng=rng)
     agv = start
     route = list(P)
@@ -238,15 +246,15 @@ def simulate(
     events: list[dict[str, Any]] = []
     collision_log = [{"t": 0, "obstacle": oid, "kind": "vertex"} for oid in ids
                      if tracks[oid][0] == agv]
-    dt_plain: list[float] = []
-    dt_pso: list[float] = []
+    dts: dict[str, list[float]] = {"plain": [], "pso": [], "global": []}
     records: list[StepRecord] = []
     t = 0
     while agv != goal and t < T:
         positions = {oid: tracks[oid][t] for oid in ids}
         tic = time.perf_counter()
         dec = window.decide(t, agv, route, positions)
-        (dt_pso if dec.used_pso else dt_plain).append(time.perf_counter() - tic)
+        cat = "global" if dec.replanned else ("pso" if dec.used_pso else "plain")
+        dts[cat].append(time.perf_counter() - tic)
         nxt = dec.next_cell
         if nxt != agv and not grid.move_legal(agv, nxt):  # pragma: no cover - a bug guard
             raise RuntimeError(f"illegal AGV move {agv} -> {nxt} at t={t} ({dec.label})")
@@ -274,7 +282,7 @@ def simulate(
         tracks[oid] = tracks[oid][: len(traj)]
     counts = {k: sum(1 for e in events if e["kind"] == k) for k in EVENT_KINDS}
     executed = _length(traj)
-    all_dt = dt_plain + dt_pso
+    all_dt = dts["plain"] + dts["pso"] + dts["global"]
     waits = sum(1 for a, b in zip(traj, traj[1:], strict=False) if a == b)
 
     def med_ms(v: list[float]) -> float | None:
@@ -296,11 +304,13 @@ def simulate(
         "collision_log": collision_log,
         "decision_ms_median": med_ms(all_dt),
         "decision_ms_max": 1e3 * max(all_dt) if all_dt else None,
-        "decision_ms_median_plain": med_ms(dt_plain),
-        "decision_ms_median_replan": med_ms(dt_pso),
+        "decision_ms_median_plain": med_ms(dts["plain"]),
+        "decision_ms_median_pso": med_ms(dts["pso"]),
+        "decision_ms_median_global": med_ms(dts["global"]),
         "global_plan_s": plan_s,
     }
     for k, v in list(m.items()):
         if isinstance(v, float) and not math.isfinite(v):
             m[k] = None
-    return SimResult(info, reached, traj, tracks, events, m, collision_log, list(P), records)
+    return SimResult(info, reached, traj, tracks, events, m, collision_log, list(P), records,
+                     dts)

@@ -456,6 +456,7 @@ class ScrollWindow:
         # 4. wait (if safe) or step aside
         dec = self._fallback(t, agv, route, est, info.get("class", "conflict"))
         dec.used_pso = True
+        dec.replanned = self.replan is not None
         for ev in dec.events:
             ev["detail"] = {**info, **ev["detail"]}
         return dec
