@@ -62,8 +62,8 @@ def test_quick_spec_size_and_shape(shared_env: Path) -> None:
     colony = [r for r in exp.runs if r.algorithm != "astar"]
     pairs = {(r.map_index, r.start, r.goal) for r in exp.runs}
     assert len(astar) == len(pairs)  # A* is deterministic: one run per pair
-    assert len(colony) == len(pairs) * 5 * 5  # five colonies x five seeds
-    assert all(r.params.get("time_limit") == 30.0 for r in colony)
+    assert len(colony) == len(pairs) * 5 * 8  # five colonies x eight seeds
+    assert all("time_limit" not in r.params for r in colony)  # bounded by iterations only
 
 
 @pytest.mark.parametrize("name", ["paper.yaml", "movingai.yaml"])

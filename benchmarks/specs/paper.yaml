@@ -28,4 +28,5 @@ algorithms:
   - name: iaca-adpa+           # the improved, separately named variant (SPEC 11)
     params: {ants: 100, iterations: 150}
 seeds: 20
-time_limit: 120
+# No time_limit: the paper bounds a run by its 150 iterations (and results must not depend on
+# machine speed). Add e.g. "time_limit: 120" to cap each colony run at 120 s.

@@ -24,14 +24,16 @@ pairs:                      # for the built-in maps
 algorithms:
   - name: astar
   - name: taca
-    params: {ants: 40, iterations: 80}
+    params: {ants: 60, iterations: 120}
   - name: taca-classic
-    params: {ants: 40, iterations: 80}
+    params: {ants: 60, iterations: 120}
   - name: iaca
-    params: {ants: 40, iterations: 80}
+    params: {ants: 60, iterations: 120}
   - name: iaca-adpa
-    params: {ants: 40, iterations: 80}
+    params: {ants: 60, iterations: 120}
   - name: iaca-adpa+
-    params: {ants: 40, iterations: 80}
-seeds: 5
-time_limit: 30
+    params: {ants: 60, iterations: 120}
+seeds: 8
+# No time_limit: these runs are bounded by their iteration budget, results stay independent of
+# machine speed, and the colony engine's per-ant clock check (active only with a time limit)
+# made 20x20 runs about 3x slower at the time of writing.

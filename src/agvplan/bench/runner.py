@@ -15,6 +15,7 @@ import logging
 import math
 import os
 import socket
+import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -84,10 +85,40 @@ def execute_batch(grid: GridMap, jobs: Sequence[Job], history: bool = True) -> l
     return out
 
 
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc mallopt parameters
+
+
+def _restore_heap_allocation(threshold: int = 16 << 20) -> bool:
+    """Let glibc serve allocations below ``threshold`` from the heap again (Linux only).
+
+    Sets the mmap threshold to ``threshold`` and the trim threshold to twice that.
+    Dask's nanny starts workers with ``MALLOC_TRIM_THRESHOLD_=65536``; setting any malloc
+    threshold disables glibc's dynamic mmap threshold, so every allocation above 128 KiB becomes
+    an ``mmap``/``munmap`` pair. Colony runs with a ``time_limit`` then ran 10-30x slower in a
+    worker than in a plain process (measured: 0.33 s vs 0.012-0.06 s for one 20x20 run).
+    """
+    import ctypes
+    import ctypes.util
+
+    name = ctypes.util.find_library("c")
+    if not name or not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(name)
+        ok = libc.mallopt(_M_MMAP_THRESHOLD, int(threshold))
+        return bool(ok and libc.mallopt(_M_TRIM_THRESHOLD, 2 * int(threshold)))
+    except (OSError, AttributeError):
+        return False
+
+
 def warm_up(algorithms: Iterable[str]) -> float:
-    """Compile/load the numba kernels of ``algorithms`` with tiny runs on a 5x5 map (seconds)."""
+    """Compile/load the numba kernels of ``algorithms`` with tiny runs on a 5x5 map (seconds).
+
+    Also restores glibc heap allocation in the process (see :func:`_restore_heap_allocation`).
+    """
     import numpy as np
 
+    _restore_heap_allocation()
     t0 = time.perf_counter()
     grid = GridMap(np.zeros((5, 5), dtype=bool), "warm")
     for name in algorithms:
