@@ -358,3 +358,17 @@ def test_same_seed_same_schedule():
     a["metrics"].pop("planning_time_s")
     b["metrics"].pop("planning_time_s")
     assert a == b
+
+
+@pytest.mark.parametrize("method", ["itw", "sipp"])
+def test_repeated_goal_adds_both_services(method):
+    # the same cell twice in a row (drop-off then pick-up at one crane): 2 + 3 service steps
+    g = grid_of(["......", "......"], connectivity=8)
+    spec = AgentSpec("a", (0, 0), [(3, 0), (3, 0), (5, 1)], services=[2, 3, 0])
+    d = plan_fleet(make_instance(g, [spec]), method, planner_params=FAST).to_dict()
+    a = d["agents"][0]
+    assert validate(g.blocked, d["agents"], connectivity=8, services=[[2, 3, 0]]) == []
+    path = [tuple(c) for c in a["path"]]
+    assert path[3:9] == [(3, 0)] * 6 and path[9] != (3, 0)  # arrive at 3, stay 5 steps, leave
+    assert arrival(d, 0) == 3 + 5 + 2
+    assert d["metrics"]["sum_of_costs_lower_bound"] == 10 and d["metrics"]["total_wait"] == 0

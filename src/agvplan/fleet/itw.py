@@ -208,14 +208,15 @@ class _FleetPlanner:
 
     # -- SIPP over all legs
     def sipp_agent(self, res: Reservations, spec: AgentSpec):
+        """SIPP leg by leg: (flat cells, their arrivals, the arrival time at every goal)."""
         g = self.grid
         cells: list[int] = []
         arrivals: list[int] = []
-        goal_idx: list[int] = []
+        goal_times: list[int] = []
         cur = g.index(*spec.start)
-        t_from, t0 = 0, spec.release
+        t_from, t0 = 0, spec.release  # at `cur` since t_from, may leave at t0
         last = len(spec.goals) - 1
-        for i, (goal, s) in enumerate(zip(spec.goals, spec.services, strict=False)):
+        for i, (goal, s) in enumerate(zip(spec.goals, spec.services, strict=True)):
             gi = g.index(*goal)
             leg = sipp_leg(res, cur, gi, t_from=t_from, t0=t0, service=s, final=i == last,
                            hdist=self.dist(gi))
@@ -228,11 +229,13 @@ class _FleetPlanner:
                 la[0] = spec.release
             cells.extend(lc)
             arrivals.extend(la)
-            goal_idx.append(len(cells) - 1)
+            reached = int(leg.arrivals[-1])  # == t0 for a leg without moves (same cell)
+            goal_times.append(reached)
+            if len(leg.cells) > 1:
+                t_from = reached
             cur = gi
-            t_from = arrivals[-1]
-            t0 = t_from + s
-        return cells, arrivals, goal_idx
+            t0 = reached + s
+        return cells, arrivals, goal_times
 
     def shortest_route(self, spec: AgentSpec) -> tuple[list[int], list[int]]:
         g = self.grid
@@ -273,7 +276,7 @@ class _FleetPlanner:
             spec = agents[i]
             res.remove_agent(i)
             sched = AgentSchedule(spec)
-            chosen = None  # (cells, arrivals, goal_idx, how)
+            chosen = None  # (cells, arrivals, arrival at each goal, how)
             if self.method == "sipp":
                 base_cells, base_goals = self.shortest_route(spec)
             else:
@@ -285,12 +288,12 @@ class _FleetPlanner:
             if self.method == "sipp":
                 got = self.sipp_agent(res, spec)
                 if got is not None:
-                    cells, arr, gidx = got
+                    cells, arr, gtimes = got
                     moves = sum(1 for k in range(1, len(cells)) if cells[k] != cells[k - 1])
                     how = "wait" if moves == len(base_cells) - 1 else "reroute"
                     if how == "wait" and arr[-1] == self.lower_bound(spec):
                         how = "direct"
-                    chosen = (cells, arr, gidx, how)
+                    chosen = (cells, arr, gtimes, how)
             elif base_cells is not None:
                 chosen = self.itw_agent(res, i, spec, base_cells, base_goals, mw)
             if chosen is None:
@@ -301,10 +304,10 @@ class _FleetPlanner:
                 if b:
                     blockers[i] = b[0]
             else:
-                cells, arr, gidx, how = chosen
+                cells, arr, gtimes, how = chosen
                 res.add(i, *_visits(cells, arr))
                 sched.path = _timeline(g, cells, arr)
-                sched.arrivals = _goal_arrivals(arr, gidx)
+                sched.arrivals = [int(v) for v in gtimes]
                 sched.status = "solved"
                 sched.how = how
                 if naive is not None and how != "direct":
@@ -323,7 +326,8 @@ class _FleetPlanner:
         cand_wait = None
         if arr is not None:
             wait = int(arr[-1]) - budget
-            cand_wait = (cells, arr.tolist(), goal_idx, "direct" if wait == 0 else "wait")
+            how = "direct" if wait == 0 else "wait"
+            cand_wait = (cells, arr.tolist(), _goal_arrivals(arr, goal_idx), how)
             if wait <= self.w_max:
                 return cand_wait
         # (2) wait versus detour
@@ -350,7 +354,7 @@ class _FleetPlanner:
                     dmw = _min_wait(len(dcells), dgoals, spec.services)
                     darr = chain_schedule(res, np.array(dcells), dmw, t_from=0, t0=spec.release)
                     if darr is not None:
-                        cand_det = (dcells, darr.tolist(), dgoals, "reroute")
+                        cand_det = (dcells, darr.tolist(), _goal_arrivals(darr, dgoals), "reroute")
         if cand_det is not None and (cand_wait is None or cand_det[1][-1] < cand_wait[1][-1]):
             return cand_det
         return cand_wait
