@@ -372,3 +372,29 @@ def test_repeated_goal_adds_both_services(method):
     assert path[3:9] == [(3, 0)] * 6 and path[9] != (3, 0)  # arrive at 3, stay 5 steps, leave
     assert arrival(d, 0) == 3 + 5 + 2
     assert d["metrics"]["sum_of_costs_lower_bound"] == 10 and d["metrics"]["total_wait"] == 0
+
+
+def test_reservation_table_primitives():
+    from agvplan.fleet.reservations import INF, edge_conflict
+
+    g = grid_of(["...", "...", "..."], connectivity=8)
+    res = Reservations(g, margin=0)
+    res.add_path(7, [(0, 0), (1, 1), (1, 1), (2, 1)])  # diagonal at step 0, waits, east
+    assert res.windows((0, 0)) == [(0, 0, 7)]
+    assert res.windows((1, 1)) == [(1, 2, 7)]
+    assert res.windows((2, 1)) == [(3, INF, 7)]
+    assert res.blocker((1, 1), 2) == 7 and res.blocker((1, 1), 3) == -1
+    arrays = (*res.arrays, g.width)
+    c = g.index
+    # the other diagonal of the same 2x2 block in step 0 crosses; in step 1 it does not
+    assert edge_conflict(*arrays, c(1, 0), c(0, 1), 0) == 3
+    assert edge_conflict(*arrays, c(0, 1), c(1, 0), 0) == 3
+    assert edge_conflict(*arrays, c(1, 0), c(0, 1), 1) == 0
+    # head-on: entering (1,1) from (2,1) while 7 goes (1,1) -> (2,1) in step 2
+    assert edge_conflict(*arrays, c(2, 1), c(1, 1), 2) == 2
+    assert edge_conflict(*arrays, c(2, 1), c(1, 1), 1) == 0
+    wide = Reservations(g, margin=1)
+    wide.add_path(7, [(0, 0), (1, 1), (1, 1), (2, 1)])
+    assert wide.blocker((1, 1), 3) == 7 and wide.blocker((1, 1), 4) == -1
+    res.remove_agent(7)
+    assert res.windows((1, 1)) == [] and res.blocker((2, 1), 50) == -1

@@ -472,7 +472,9 @@ def plan_fleet(
         Retry once with every failed AGV moved before the AGV parked in its way.
     reserve_starts : bool
         Reserve every start cell for ever until its AGV is planned (SPEC 8.3, conservative);
-        ``False``: the other AGVs may pass a start once its AGV can have left it.
+        ``False``: the other AGVs may pass a start once its AGV can have left it. A failed AGV
+        stays at its start for ever (reserved from then on); with ``False`` an AGV planned
+        before it may still pass that start, so a failed AGV must then be taken off the map.
     restarts : int
         Extra prioritized passes with random priority orders; the best plan is kept.
     seed : int
