@@ -216,8 +216,8 @@ def generate_scenarios(
         How the documents name the map: ``{"builtin": "classic"}``, ``{"map": "path"}`` or
         ``{"grid": rows}``.
     seed : int
-        Seeds the choice of start/goal pairs and obstacles; scenario i plans P with
-        planner seed i.
+        Seeds the choice of start/goal pairs, obstacles and of each scenario's planner seed
+        (which fixes its P).
     start, goal : (x, y), optional
         Fixed AGV start and goal (default: a random far-apart pair per scenario).
     """
@@ -247,7 +247,7 @@ def generate_scenarios(
             s = _random_pair(grid, rng)[0]
         if s == g:
             continue
-        pseed = int(attempts - 1)
+        pseed = int(rng.integers(0, 1_000_000))
         P = global_plan(grid, s, g, algorithm, params, pseed)
         if P is None or len(P) < 6:
             continue

@@ -149,26 +149,48 @@ def animate(res: SimResult, grid: GridMap, out_gif: str | Path, *, fps: float = 
     return p
 
 
+#: The decision that characterises each case of the figure (paper Fig. 7 / Fig. 4).
+_CASE_EVENTS = {"head-on": {"local_replan"}, "side": {"side_wait"},
+                "unreachable": {"block_bypass", "global_replan"}, "random": set()}
+
+
+def _pick_case(kind: str, grid: GridMap, start, goal, seed: int, tries: int = 40):
+    """The first generated scenario (generator seeds ``seed, seed + 1, ...``) whose run shows
+    the case's characteristic decision and reaches the goal; else the first one."""
+    from agvplan.dynamic.generate import generate_scenarios
+    from agvplan.dynamic.scenario import parse_scenario
+
+    first = None
+    for k in range(tries):
+        doc = generate_scenarios(kind, grid, 1, map_ref={"builtin": "classic"}, seed=seed + k,
+                                 start=start, goal=goal)[0]
+        res = parse_scenario(doc, f"{kind} scenario").run()
+        first = first or res
+        want = _CASE_EVENTS.get(kind, set())
+        if res.reached and (not want or want & {e["kind"] for e in res.events}):
+            return res
+    return first
+
+
 def dynamic_figure(out_png: str | Path, *, seed: int = 0,
                    kinds: Sequence[str] = ("head-on", "side", "unreachable")) -> Path:
     """Fig. 7-style figure: one head-on, one side and one unreachable-target case.
 
     Classic map, the paper's start (1, 19) and goal (19, 1) (cells (0, 1) and (18, 19)); the
     scenarios are built by :func:`agvplan.dynamic.generate.generate_scenarios` relative to the
-    IACA-ADPA path and simulated with the default scroll window and PSO.
+    IACA-ADPA path and simulated with the default scroll window and PSO. For each case the
+    first generator seed (from ``seed`` on) whose run shows the case's decision is drawn
+    (head-on: a PSO local re-plan; side: a side wait; unreachable: block-and-bypass or a
+    global re-plan).
     """
     from agvplan.api import PAPER_GOAL, PAPER_START, builtin_map
-    from agvplan.dynamic.generate import generate_scenarios
-    from agvplan.dynamic.scenario import parse_scenario
 
     grid = builtin_map("classic")
     start, goal = grid.from_paper(*PAPER_START), grid.from_paper(*PAPER_GOAL)
     fig = Figure(figsize=(6.0 * len(kinds), 6.2))
     FigureCanvasAgg(fig)
     for i, kind in enumerate(kinds):
-        doc = generate_scenarios(kind, grid, 1, map_ref={"builtin": "classic"}, seed=seed,
-                                 start=start, goal=goal)[0]
-        res = parse_scenario(doc, f"{kind} scenario").run()
+        res = _pick_case(kind, grid, start, goal, seed)
         ax = fig.add_subplot(1, len(kinds), i + 1)
         m = res.metrics
         extra = m.get("extra_length")
