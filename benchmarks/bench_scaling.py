@@ -11,7 +11,11 @@ It prints wall time split into start-up (cluster + numba warm-up + map scatter) 
 phase, runs per second, the per-run overhead over ``direct`` and the parallel efficiency
 ``T(1) / (2 T(2))`` of the run phase (and end to end). Run on demand, never in CI::
 
-    python benchmarks/bench_scaling.py [--spec SPEC] [--seeds N] [--workers 2]
+    python benchmarks/bench_scaling.py [--spec SPEC] [--seeds N] [--workers 2] [--repeats 2]
+
+A second, tiny sweep (sub-millisecond runs, so the harness cost is not hidden by planning time)
+measures the per-run overhead more precisely: best of three repeats of direct calls, the
+in-process harness and one Dask worker (run phase only).
 """
 
 from __future__ import annotations
@@ -42,11 +46,39 @@ def direct(exp) -> float:
     return time.perf_counter() - t0
 
 
+TINY = {
+    "name": "overhead",
+    "maps": ["builtin:classic"],
+    "pairs": [{"random": 20, "seed": 0}],
+    "algorithms": [{"name": "astar"}, {"name": "taca", "params": {"ants": 5, "iterations": 5}}],
+    "seeds": 15,
+}
+
+
+def overhead(repeats: int = 3) -> None:
+    """Per-run overhead of the harness on tiny runs (best of ``repeats``)."""
+    exp = load_spec(HERE / "specs" / "tiny.yaml", TINY)
+    n = len(exp.runs)
+    best = {"direct": float("inf"), "harness, no Dask": float("inf"), "dask 1": float("inf")}
+    with tempfile.TemporaryDirectory() as tmp:
+        for rep in range(repeats):
+            best["direct"] = min(best["direct"], direct(exp))
+            for label, w in (("harness, no Dask", 0), ("dask 1", 1)):
+                s = run_experiment(exp, Path(tmp) / f"{label[:4]}{rep}", workers=w,
+                                   progress=False)
+                best[label] = min(best[label], s.phases["runs"])
+    print(f"\nper-run overhead on {n} tiny runs (best of {repeats}):")
+    for label, t in best.items():
+        extra = "" if label == "direct" else f", overhead {(t - best['direct']) / n * 1e3:.2f} ms/run"
+        print(f"  {label:<18} {t:7.3f} s = {t / n * 1e3:.2f} ms/run{extra}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--spec", type=Path, default=HERE / "specs" / "quick.yaml")
     ap.add_argument("--seeds", type=int, default=None, help="override the spec's seeds")
     ap.add_argument("--workers", type=int, default=2, help="largest worker count (default 2)")
+    ap.add_argument("--repeats", type=int, default=2, help="best of N per mode (default 2)")
     args = ap.parse_args()
 
     raw = yaml.safe_load(args.spec.read_text())
@@ -59,19 +91,24 @@ def main() -> None:
           f"{len(exp.algorithms)} algorithms; load average {os.getloadavg()[0]:.1f}, "
           f"{os.cpu_count()} CPUs")
 
-    t_direct = direct(exp)
+    t_direct = min(direct(exp) for _ in range(args.repeats))
     rows = [("direct (plan calls)", 1, t_direct, 0.0, t_direct)]
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         for label, workers in [("harness, no Dask", 0)] + [
             (f"dask {w}", w) for w in range(1, args.workers + 1)
         ]:
-            out = Path(tmp) / f"w{workers}"
-            t0 = time.perf_counter()
-            s = run_experiment(exp, out, workers=workers, progress=False)
-            total = time.perf_counter() - t0
-            assert s.done == n, s
-            runs = s.phases.get("runs", total)
+            best = None
+            for rep in range(args.repeats):  # best of N: the machine is shared
+                out = Path(tmp) / f"w{workers}-{rep}"
+                t0 = time.perf_counter()
+                s = run_experiment(exp, out, workers=workers, progress=False)
+                total = time.perf_counter() - t0
+                assert s.done == n, s
+                runs = s.phases.get("runs", total)
+                if best is None or runs < best[1]:
+                    best = (total, runs)
+            total, runs = best
             rows.append((label, max(workers, 1), total, total - runs, runs))
             results[workers] = (total, runs)
 
@@ -88,6 +125,7 @@ def main() -> None:
         (t1, r1), (tw, rw) = results[1], results[w]
         print(f"parallel efficiency {w} workers: run phase {r1 / (w * rw):.2f}, "
               f"end to end {t1 / (w * tw):.2f}")
+    overhead()
 
 
 if __name__ == "__main__":

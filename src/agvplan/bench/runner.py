@@ -157,12 +157,17 @@ def _static_row(exp: Experiment, run: RunSpec) -> dict[str, Any]:
     }
 
 
-def _batches(runs: list[RunSpec], size: int) -> list[tuple[int, list[RunSpec]]]:
+def _batches(
+    runs: list[RunSpec], size: int, maps: list[MapInfo]
+) -> list[tuple[int, list[RunSpec]]]:
+    """Batches of one map each, the maps with most free cells first (their runs take longest,
+    so starting them early shortens the tail where one worker is still busy)."""
     by_map: dict[int, list[RunSpec]] = {}
     for r in runs:
         by_map.setdefault(r.map_index, []).append(r)
     out = []
-    for mi, rs in by_map.items():
+    for mi in sorted(by_map, key=lambda m: -maps[m].grid.n_free):
+        rs = by_map[mi]
         out += [(mi, rs[i : i + size]) for i in range(0, len(rs), size)]
     return out
 
@@ -216,7 +221,8 @@ class _Progress:
 
 
 def _auto_batch(n_todo: int, n_workers: int) -> int:
-    return max(1, min(50, math.ceil(n_todo / (max(n_workers, 1) * 8))))
+    """About 1/20 of each worker's share per task, 1 to 50 runs."""
+    return max(1, min(50, math.ceil(n_todo / (max(n_workers, 1) * 20))))
 
 
 def run_experiment(
@@ -242,7 +248,7 @@ def run_experiment(
     scheduler : str, optional
         Address of an existing Dask scheduler (``tcp://host:port``); overrides ``workers``.
     batch_size : int, optional
-        Runs per task (default: the spec's, else about 1/8 of each worker's share, at most 50).
+        Runs per task (default: the spec's, else about 1/20 of each worker's share, at most 50).
     progress : bool
         Show the progress bar.
     on_batch : callable, optional
@@ -279,7 +285,7 @@ def run_experiment(
             summary.elapsed_s = time.perf_counter() - t0
             return summary
         size = batch_size or exp.batch_size or _auto_batch(len(todo), n_workers or 1)
-        batches = _batches(todo, size)
+        batches = _batches(todo, size, exp.maps)
         static = {r.key: _static_row(exp, r) for r in todo}
         bar = _Progress(len(todo), progress)
 
