@@ -109,7 +109,7 @@ def test_random_instances_are_conflict_free(method):
         done += 1
     print(f"{method}: {solved}/200 instances, {agents_ok}/{agents_all} AGVs solved")
     # prioritized planning is incomplete (up to 30 AGVs on small maps, margin 1): measured
-    # 112/200 and 2785/3115 AGVs for SIPP, 109/200 and 2413/2880 for ITW (seeds as above)
+    # 114/200 and 2669/3115 AGVs for SIPP, 108/200 and 2428/2880 for ITW (seeds as above)
     assert solved >= 100 and agents_ok >= 0.8 * agents_all
 
 

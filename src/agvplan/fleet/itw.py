@@ -336,25 +336,39 @@ class _FleetPlanner:
             cand_det = None if got is None else (*got, "reroute")
         else:
             keep = {g.index(*spec.start), *(g.index(*q) for q in spec.goals)}
-            blocked: set[int] = set()
+            waited: set[int] = set()
             if arr is not None:
                 for k in range(len(cells) - 1):
                     if arr[k + 1] - arr[k] - 1 > mw[k]:
-                        blocked.add(int(cells[k + 1]))
+                        waited.add(int(cells[k + 1]))
             # every cell where another AGV is parked (or waits for its turn at its start)
-            parked = np.nonzero((res.we >= INF).any(axis=1))[0]
-            blocked.update(int(c) for c in parked if res.parked_owner(int(c)) != i)
-            blocked -= keep
+            parked_cells = np.nonzero((res.we >= INF).any(axis=1))[0]
+            parked = {int(c) for c in parked_cells if res.parked_owner(int(c)) != i}
             cand_det = None
-            if blocked:
+            # first around every parked AGV; if that disconnects the map, block only the parked
+            # cells met on the routes tried so far (they may be passable before parking time)
+            attempts = [(parked | waited) - keep]
+            on_route = ({int(c) for c in cells} & parked) | waited
+            for _ in range(4):
+                blocked = attempts.pop(0) if attempts else on_route - keep
+                if not blocked:
+                    break
                 detour_grid = g.with_blocked([g.cell(c) for c in blocked])
                 r = self.router.route(detour_grid, spec)
-                if r is not None:
-                    dcells, dgoals = r
-                    dmw = _min_wait(len(dcells), dgoals, spec.services)
-                    darr = chain_schedule(res, np.array(dcells), dmw, t_from=0, t0=spec.release)
-                    if darr is not None:
-                        cand_det = (dcells, darr.tolist(), _goal_arrivals(darr, dgoals), "reroute")
+                if r is None:
+                    if on_route - keep == blocked:
+                        break
+                    continue
+                dcells, dgoals = r
+                dmw = _min_wait(len(dcells), dgoals, spec.services)
+                darr = chain_schedule(res, np.array(dcells), dmw, t_from=0, t0=spec.release)
+                if darr is not None:
+                    cand_det = (dcells, darr.tolist(), _goal_arrivals(darr, dgoals), "reroute")
+                    break
+                grown = on_route | ({int(c) for c in dcells} & parked)
+                if grown == on_route and blocked == on_route - keep:
+                    break
+                on_route = grown
         if cand_det is not None and (cand_wait is None or cand_det[1][-1] < cand_wait[1][-1]):
             return cand_det
         return cand_wait
