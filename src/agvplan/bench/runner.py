@@ -36,6 +36,9 @@ _SCALARS = (
     "best_iteration", "stable_iteration", "runtime_s", "ant_steps",
 )
 
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc mallopt parameters
+_HEAP_FIXED = False
+
 Job = tuple[str, tuple[int, int], tuple[int, int], str, dict[str, Any], int]
 
 
@@ -61,6 +64,10 @@ def execute_batch(grid: GridMap, jobs: Sequence[Job], history: bool = True) -> l
     A run that raises is recorded with status ``error`` and the message, so one bad run does
     not stop a sweep.
     """
+    global _HEAP_FIXED
+    if not _HEAP_FIXED:  # workers that joined after the warm-up
+        _HEAP_FIXED = True
+        _restore_heap_allocation()
     host = f"{socket.gethostname()}:{os.getpid()}"
     out = []
     for key, start, goal, algorithm, params, seed in jobs:
@@ -83,9 +90,6 @@ def execute_batch(grid: GridMap, jobs: Sequence[Job], history: bool = True) -> l
         )
         out.append(row)
     return out
-
-
-_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc mallopt parameters
 
 
 def _restore_heap_allocation(threshold: int = 16 << 20) -> bool:
@@ -118,6 +122,8 @@ def warm_up(algorithms: Iterable[str]) -> float:
     """
     import numpy as np
 
+    global _HEAP_FIXED
+    _HEAP_FIXED = True
     _restore_heap_allocation()
     t0 = time.perf_counter()
     grid = GridMap(np.zeros((5, 5), dtype=bool), "warm")
@@ -348,7 +354,7 @@ def _run_dask(
             client = Client(cluster)
         else:
             try:
-                client = Client(scheduler, timeout="20s")
+                client = Client(scheduler, timeout="10s")
             except (OSError, TimeoutError, ValueError) as exc:
                 raise InputError(f"cannot connect to scheduler {scheduler}: {exc}") from None
             client.wait_for_workers(1, timeout=60)
