@@ -10,8 +10,14 @@ feasible schedule with the earlier arrival is kept; (3) otherwise the AGV fails,
 AGVs may swap priority once with the AGV that blocks them. The chosen schedule is reserved
 (goal window to infinity: the AGV parks).
 
-Deviation from SPEC 8.3 (documented): when no detour exists, a waiting schedule longer than
-``W_max`` is still accepted (it is conflict free), rather than reporting a failure.
+Deviations from SPEC 8.3 (documented): when no detour exists, a waiting schedule longer than
+``W_max`` is still accepted (it is conflict free), rather than reporting a failure; the detour
+first avoids every parked AGV and, if that disconnects the map, only the parked cells met on the
+routes tried (up to four planner calls). A failed AGV stays at its start (reserved for ever).
+
+``conflicts_resolved`` counts, per AGV, the node / swap / crossing conflicts of its no-wait
+timetable on its first route (ITW) or on a shortest route (SIPP) with the AGVs planned before
+it, and adds them to ``by_wait`` (same route, waits only) or ``by_reroute``.
 """
 
 from __future__ import annotations

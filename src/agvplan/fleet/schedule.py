@@ -3,7 +3,8 @@
 A timed path lists the AGV's cell at every step, ``path[t]``; a wait repeats the cell and after
 its last entry the AGV stays at its goal. The JSON has exactly the keys
 ``map, connectivity, method, agents, metrics``; each agent is ``{id, start, goal, path}`` (plus
-``goals`` and ``arrivals`` for multi-goal AGVs).
+``goals`` and ``arrivals`` for multi-goal AGVs). A failed AGV has an empty ``path`` and
+``"status": "failed"``; ``metrics.solved`` is then false.
 """
 
 from __future__ import annotations
