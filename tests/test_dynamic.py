@@ -343,3 +343,16 @@ def test_dynamic_figure(tmp_path):
 
     p = dynamic_figure(tmp_path / "dynamic.png")
     assert p.exists() and p.stat().st_size > 10000
+
+
+EXAMPLES = sorted((Path(__file__).resolve().parents[1] / "examples" / "scenarios").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])
+def test_example_scenarios_run_cleanly(path):
+    scn = load_scenario(path)
+    res = scn.run()
+    obs = [{k: v for k, v in o.items() if v is not None}
+           for o in scn.spec.model_dump()["obstacles"]]
+    check_physical(res, scn.grid.blocked, obs)
+    assert res.reached and res.collisions == 0

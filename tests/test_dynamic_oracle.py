@@ -71,3 +71,58 @@ def test_reaching_implies_feasible(outcomes):
     # the oracle is exact: an arrival without collision proves feasibility
     bad = [r[1] for r in outcomes if r[3] and r[4] == 0 and not r[2]]
     assert not bad, bad
+
+
+def test_four_connected_scenarios():
+    grid = agvplan.builtin_map("classic", connectivity=4)
+    n_feasible = 0
+    for kind in KINDS:
+        docs = generate_scenarios(kind, grid, 8, map_ref={"builtin": "classic"}, seed=3,
+                                  planner_params=PLANNER)
+        for doc in docs:
+            assert doc["connectivity"] == 4
+            doc["max_steps"] = 120
+            tracks = [obstacle_positions(grid.blocked, o, 120) for o in doc["obstacles"]]
+            res = parse_scenario(doc, doc["name"]).run()
+            for a, b in zip(res.agv, res.agv[1:], strict=False):
+                assert a == b or legal(grid.blocked, a, b, eight=False), (doc["name"], a, b)
+            if arrival_exists(grid.blocked, doc["agv"]["start"], doc["agv"]["goal"], tracks,
+                              120, eight=False):
+                n_feasible += 1
+                assert res.reached and res.collisions == 0, doc["name"]
+    assert n_feasible >= 28
+
+
+# ------------------------------------------------------------------ the oracle on hand cases
+def _b(rows):
+    import numpy as np
+
+    return np.array([[c == "1" for c in r] for r in rows])
+
+
+def test_oracle_hand_cases():
+    corridor = _b(["1111111111", "0000000000", "1111111111"])
+    pocket = _b(["1110111111", "0000000000", "1111111111"])
+    head_on = {"id": "c", "start": [9, 1], "velocity": [-1, 0]}
+    tr = [obstacle_positions(corridor, head_on, 30)]
+    # a head-on cart in a closed corridor: no way past it
+    assert not arrival_exists(corridor, (1, 1), (9, 1), tr, 30)
+    # with a side pocket the AGV can let it pass
+    assert arrival_exists(pocket, (1, 1), (9, 1), [obstacle_positions(pocket, head_on, 30)], 30)
+    # a cart that vanishes (waypoints) leaves the corridor free again
+    w = {"id": "w", "waypoints": [[5, 1], [5, 1], [5, 1]], "appear": 0}
+    assert arrival_exists(corridor, (1, 1), (9, 1), [obstacle_positions(corridor, w, 30)], 30)
+    # ... but not before it has gone: 8 cells need 8 steps, not possible in 3 + 4
+    assert not arrival_exists(corridor, (1, 1), (9, 1),
+                              [obstacle_positions(corridor, w, 30)], 6)
+    # a stationary obstacle parked on the goal
+    s = {"id": "s", "start": [9, 1], "velocity": [0, 0]}
+    assert not arrival_exists(corridor, (1, 1), (9, 1), [obstacle_positions(corridor, s, 30)],
+                              30)
+    # the swap rule: AGV (1,1)->(2,1) while the obstacle goes (2,1)->(1,1) is a collision
+    assert conflict((1, 1), (2, 1), (2, 1), (1, 1))
+    assert not conflict((1, 1), (2, 1), (3, 1), (2, 2))
+    # an obstacle present at the start at t = 0 is a collision already
+    assert not arrival_exists(corridor, (1, 1), (9, 1),
+                              [obstacle_positions(corridor, {"id": "x", "start": [1, 1],
+                                                             "velocity": [0, 0]}, 5)], 5)

@@ -216,7 +216,7 @@ class ScrollWindow:
         self.replan = replan
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self._last: dict[str, tuple[int, Cell]] = {}
-        self._temp: dict[Cell, int] = {}  # temporarily blocked cell -> expiry step
+        self._temp: dict[Cell, tuple[int, str]] = {}  # blocked cell -> (expiry, obstacle id)
         self._side_waits = 0
         self.sense_cache: list[Estimate] = []  # the last step's estimates (for recording)
         # predicted tracks long enough for any decoded local path (SPEC 7.4: beyond H at const v)
@@ -327,7 +327,10 @@ class ScrollWindow:
 
     # ------------------------------------------------------------------ local planning
     def _blocked(self, t: int, extra: Sequence[Cell] = ()) -> np.ndarray:
-        self._temp = {c: e for c, e in self._temp.items() if e > t}
+        """Static map plus the temporary blocks of block-and-bypass, which last H steps or
+        until their obstacle leaves the window (SPEC 7.3 item 1)."""
+        seen = {e.id for e in self.sense_cache}
+        self._temp = {c: v for c, v in self._temp.items() if v[0] > t and v[1] in seen}
         blk = self.grid.blocked.copy()
         for x, y in list(self._temp) + list(extra):
             blk[y, x] = True
@@ -424,7 +427,7 @@ class ScrollWindow:
                          "detail": {**info, "target": list(target), "pass_first": list(stop),
                                     "path": [list(c) for c in lp.path]}}], used_pso=True)
         # 2. block-and-bypass: g_c becomes a temporary static obstacle
-        self._temp[gc] = t + max(1, self.horizon)
+        self._temp[gc] = (t + max(1, self.horizon), info["obstacle"])
         avoid = {c for e in est for c in e.track[: self.track_len + 1]}
         blk = self._blocked(t)
         j_star = None
