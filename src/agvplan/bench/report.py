@@ -231,7 +231,7 @@ def render_markdown(summary: Summary, plots: dict[str, str]) -> str:
         "",
         "## Per algorithm and map",
         "",
-        "| algorithm | map | runs | success | optimal | gap mean ± std | gap median "
+        "| algorithm | map | runs | success | optimal | gap mean ± std [%] | gap median [%] "
         "| runtime mean [s] | I_conv mean | turns mean |",
         "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
@@ -240,13 +240,13 @@ def render_markdown(summary: Summary, plots: dict[str, str]) -> str:
             g = s.groups.get((label, m))
             if g is None:
                 continue
-            gm, gs, gmed = _stats(g.gaps)
+            gm, gs, gmed = _stats([100.0 * v for v in g.gaps])
             rt = _stats(g.runtimes)[0]
             ic = _stats(g.best_iterations)[0]
             tu = _stats(g.turns)[0]
             lines.append(
                 f"| {label} | {m} | {g.n} | {g.success_rate:.0%} | {g.optimal_rate:.0%} "
-                f"| {_fmt(gm)} ± {_fmt(gs, 2)} | {_fmt(gmed)} | {_fmt(rt, 3)} | {_fmt(ic, 3)} "
+                f"| {_fmt(gm, 3)} ± {_fmt(gs, 2)} | {_fmt(gmed, 3)} | {_fmt(rt, 3)} | {_fmt(ic, 3)} "
                 f"| {_fmt(tu, 3)} |"
             )
     lines += ["", "## Run time against map size", ""]
