@@ -149,3 +149,69 @@ def test_global_pso_rejects_unknown_params():
     g = GridMap(np.zeros((5, 5), bool))
     with pytest.raises(agvplan.InputError, match="unknown parameter"):
         agvplan.plan(g, (0, 0), (4, 4), "pso", swarm=3)
+
+
+def _wait_free_reachable(blocked, bounds, s, g, track, kmax):
+    """Exact oracle for a local problem: is there a path s -> g inside ``bounds`` with cell k
+    at time k (no waits, as the PSO decodes) and no vertex / swap / crossing conflict?"""
+    x0, x1, y0, y1 = bounds
+    h, w = blocked.shape
+
+    def free(x, y):
+        return 0 <= x < w and 0 <= y < h and not blocked[y, x]
+
+    def at(k):
+        return track[min(k, len(track) - 1)]
+
+    layer = {s}
+    for k in range(1, kmax + 1):
+        nxt = set()
+        o0, o1 = at(k - 1), at(k)
+        for a in layer:
+            for dx in (-1, 0, 1):
+                for dy in (-1, 0, 1):
+                    b = (a[0] + dx, a[1] + dy)
+                    if (dx, dy) == (0, 0) or not (x0 <= b[0] <= x1 and y0 <= b[1] <= y1):
+                        continue
+                    if not free(*b) or (dx and dy and not (free(a[0] + dx, a[1])
+                                                           and free(a[0], a[1] + dy))):
+                        continue
+                    if b == o1 or (a == o1 and b == o0) or (
+                            dx and dy and o0 != o1 and o0[0] != o1[0] and o0[1] != o1[1]
+                            and a[0] + b[0] == o0[0] + o1[0] and a[1] + b[1] == o0[1] + o1[1]):
+                        continue
+                    nxt.add(b)
+        if g in nxt:
+            return True
+        layer = nxt
+    return False
+
+
+def test_local_swarm_against_exact_window_oracle():
+    """SPEC 7.4: a space-time BFS inside the window is the exact oracle of the local problem."""
+    from agvplan.dynamic.obstacles import constant_velocity_track
+
+    rng = np.random.default_rng(0)
+    sw = pso.SwarmPlanner()
+    bounds = (1, 7, 1, 7)
+    feasible = found = 0
+    for trial in range(120):
+        blocked = rng.random((9, 9)) < 0.2
+        blocked[4, 4] = False
+        free = [(x, y) for y in range(1, 8) for x in range(1, 8)
+                if not blocked[y, x] and (x, y) != (4, 4)]
+        g = GridMap(blocked)
+        target = free[int(rng.integers(len(free)))]
+        o = free[int(rng.integers(len(free)))]
+        v = (int(rng.integers(-1, 2)), int(rng.integers(-1, 2)))
+        track = constant_velocity_track(g, o, v, 60)
+        ok = _wait_free_reachable(blocked, bounds, (4, 4), target, track, 49)
+        lp = sw.plan(g, (4, 4), target, np.random.default_rng(trial), bounds=bounds,
+                     predictions=np.array([track]))
+        if lp.feasible:
+            assert ok, trial  # never claims an infeasible problem solved
+            assert _valid_path(blocked, lp.path, (4, 4), target)
+        feasible += ok
+        found += ok and lp.feasible
+    assert feasible >= 100
+    assert found / feasible >= 0.8, (found, feasible)  # measured 0.89 on 300 problems
