@@ -15,6 +15,7 @@ from agvplan.dynamic import EVENT_KINDS, TRAJECTORY_KEYS, Obstacle, simulate
 from agvplan.dynamic.scenario import load_scenario, parse_scenario
 from agvplan.dynamic.window import classify, edge_conflict
 from agvplan.grid import GridMap
+from agvplan.planners.pso import PSOParams
 from dynamic_oracle import conflict, legal, obstacle_positions
 
 
@@ -115,6 +116,14 @@ def test_head_on_collision_replans_locally_with_pso():
     assert path[0] == res.agv[ev[0]["t"]] and path[-1] == tuple(ev[0]["detail"]["target"])
     assert res.reached and res.collisions == 0
     assert res.metrics["local_replans"] >= 1
+
+
+def test_head_on_with_the_lateral_encoding():
+    g = _grid(OPEN)
+    res = run(g, (0, 3), (11, 3), [Obstacle("f", 0, start=(9, 3), velocity=(-1, 0))], ROW3,
+              pso=PSOParams(encoding="lateral"))
+    assert "local_replan" in kinds(res)
+    assert res.reached and res.collisions == 0
 
 
 def test_literal_spec_options_answer_a_first_sighting_at_once():

@@ -187,12 +187,13 @@ def _wait_free_reachable(blocked, bounds, s, g, track, kmax):
     return False
 
 
-def test_local_swarm_against_exact_window_oracle():
+@pytest.mark.parametrize(("encoding", "min_rate"), [("waypoints", 0.8), ("lateral", 0.65)])
+def test_local_swarm_against_exact_window_oracle(encoding, min_rate):
     """SPEC 7.4: a space-time BFS inside the window is the exact oracle of the local problem."""
     from agvplan.dynamic.obstacles import constant_velocity_track
 
     rng = np.random.default_rng(0)
-    sw = pso.SwarmPlanner()
+    sw = pso.SwarmPlanner(pso.PSOParams(encoding=encoding))
     bounds = (1, 7, 1, 7)
     feasible = found = 0
     for trial in range(120):
@@ -214,4 +215,5 @@ def test_local_swarm_against_exact_window_oracle():
         feasible += ok
         found += ok and lp.feasible
     assert feasible >= 100
-    assert found / feasible >= 0.8, (found, feasible)  # measured 0.89 on 300 problems
+    # measured: waypoints 0.88 (0.89 on 300 problems), lateral 0.77
+    assert found / feasible >= min_rate, (found, feasible)

@@ -309,6 +309,12 @@ class PSOParams(BaseModel):
     particles: int = Field(30, ge=1, le=10000, description="swarm size")
     iterations: int = Field(50, ge=0, le=100000, description="PSO iterations")
     waypoints: int = Field(2, ge=1, le=20, description="m, intermediate waypoints per particle")
+    encoding: Literal["waypoints", "lateral"] = Field(
+        "waypoints",
+        description="'waypoints': m free waypoints (SPEC 7.4); 'lateral': one lateral offset "
+        "per step along the dominant axis of start -> target (the column-wise grid-PSO "
+        "encoding; falls back to waypoints when the target is less than 2 steps away)",
+    )
     w_start: float = Field(0.9, ge=0, le=2, description="inertia weight at the first iteration")
     w_end: float = Field(0.4, ge=0, le=2, description="inertia weight at the last iteration")
     c1: float = Field(2.0, ge=0, le=10, description="cognitive coefficient")
@@ -408,6 +414,29 @@ class SwarmPlanner:
         d = 2 * m
         lo = np.tile(np.array([xlo - ox, ylo - oy], float), m)
         hi = np.tile(np.array([xhi - ox, yhi - oy], float), m)
+        expand = None  # lateral encoding: particle -> waypoint coordinates
+        delta = (target[0] - start[0], target[1] - start[1])
+        ax_long = 0 if abs(delta[0]) >= abs(delta[1]) else 1
+        n_long = abs(delta[ax_long])
+        if p.encoding == "lateral" and n_long >= 2 and decoding == "line":
+            # one lateral offset per step along the dominant axis of start -> target
+            m = n_long - 1
+            d = m
+            sgn = 1 if delta[ax_long] > 0 else -1
+            org = (ox, oy)
+            long_rel = np.array([start[ax_long] + sgn * (i + 1) - org[ax_long]
+                                 for i in range(m)], float)
+            lat_lo = (ylo - oy) if ax_long == 0 else (xlo - ox)
+            lat_hi = (yhi - oy) if ax_long == 0 else (xhi - ox)
+            lo = np.full(d, float(lat_lo))
+            hi = np.full(d, float(lat_hi))
+            lat_axis = 1 - ax_long
+
+            def expand(Xl: np.ndarray) -> np.ndarray:
+                full = np.empty((Xl.shape[0], 2 * m))
+                full[:, ax_long::2] = long_rel
+                full[:, lat_axis::2] = Xl
+                return full
         if vmax is None:
             vmax = max(1.0, 0.5 * max(xhi - xlo, yhi - ylo))
         eight = grid.connectivity == 8
@@ -422,6 +451,8 @@ class SwarmPlanner:
         nbr = grid.neighbor_table() if greedy else None
 
         def evaluate_swarm(X: np.ndarray, cost=cost, pen=pen, length=length) -> None:
+            if expand is not None:
+                X = expand(X)
             if greedy:
                 _evaluate_greedy(X, ox, oy, start[0], start[1], target[0], target[1], xlo, xhi,
                                  ylo, yhi, nbr, w_map, h_map, p.lam_static, p.lam_turn, cost,
@@ -434,14 +465,18 @@ class SwarmPlanner:
         t0 = time.perf_counter()
         X = rng.uniform(lo, hi, size=(n_p, d))
         free_y, free_x = np.nonzero(~blk[ylo : yhi + 1, xlo : xhi + 1])
-        if len(free_x):
+        if expand is not None:
+            # particle 0: the straight line's lateral offsets
+            lat0 = start[1 - ax_long] - (oy if ax_long == 0 else ox)
+            X[0] = lat0 + (np.arange(1, m + 1) / n_long) * delta[1 - ax_long]
+        elif len(free_x):
             # waypoints start on free cells of the window (uniform among them, jittered)
             pick = rng.integers(0, len(free_x), size=(n_p, m))
             jit = rng.uniform(-0.5, 0.5, size=(n_p, d))
             X[:, 0::2] = free_x[pick] + xlo - ox + jit[:, 0::2]
             X[:, 1::2] = free_y[pick] + ylo - oy + jit[:, 1::2]
         # particle 0: waypoints evenly on the straight segment start -> target
-        for i in range(m):
+        for i in range(m if expand is None else 0):
             f = (i + 1) / (m + 1)
             X[0, 2 * i] = start[0] + f * (target[0] - start[0]) - ox
             X[0, 2 * i + 1] = start[1] + f * (target[1] - start[1]) - oy
@@ -496,7 +531,8 @@ class SwarmPlanner:
         l1 = np.empty(1)
         evaluate_swarm(one, c1, p1, l1)
         gpen = int(p1[0])
-        path = decode(grid, gbest, start, target, origin=(ox, oy), bounds=(xlo, xhi, ylo, yhi),
+        xbest = gbest if expand is None else expand(gbest[None, :])[0]
+        path = decode(grid, xbest, start, target, origin=(ox, oy), bounds=(xlo, xhi, ylo, yhi),
                       decoding=decoding)
         return LocalPlan(path=path, feasible=gpen == 0, cost=float(c1[0]), penalty=gpen,
                          length=float(l1[0]), iterations=it, best_iteration=best_it, history=hist)
