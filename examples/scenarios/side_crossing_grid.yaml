@@ -9,6 +9,6 @@ grid:
   - "000000000000"
   - "000000000000"
 agv: {start: [0, 3], goal: [11, 3]}
-planner: {algorithm: astar}
+planner: {algorithm: iaca-adpa, seed: 0, params: {ants: 20, iterations: 20}}
 obstacles:
-  - {id: walker, start: [5, 0], velocity: [0, 1], appear: 2}
+  - {id: walker, start: [5, 0], velocity: [0, 1], appear: 1}
