@@ -234,6 +234,9 @@ BASE = {"builtin": "classic", "agv": {"start": [0, 1], "goal": [18, 19]},
         ({"agv": {"start": [6, 0], "goal": [18, 19]}}, "obstacle"),
         ({"grid": ["00", "00"]}, "exactly one of"),
         ({"builtin": "no_such_map"}, "no_such_map"),
+        ({"planner": {"algorithm": "iaca-adpa", "params": {"antz": 3}}}, "unknown parameter"),
+        ({"planner": {"algorithm": "dijkstra"}}, "unknown algorithm"),
+        ({"pso": {"particles": 0}}, "pso.particles"),
     ],
 )
 def test_scenario_validation_errors_exit_2_one_line(tmp_path, capsys, change, needle):

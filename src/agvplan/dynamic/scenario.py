@@ -203,6 +203,13 @@ def parse_scenario(data: Any, where: str = "scenario", base: Path | None = None,
     else:
         grid = GridMap(_grid_from_rows(spec.grid or [], where), "grid", **moves)
     name = spec.name or default_name
+    if spec.planner.algorithm != "astar" or spec.planner.params:
+        from agvplan.planners.base import make_planner
+
+        try:  # unknown algorithm or parameters: fail before any run
+            make_planner(spec.planner.algorithm, **(spec.planner.params or {}))
+        except InputError as exc:
+            raise InputError(f"{where}: planner: {exc}") from None
     try:
         grid.check_cell(spec.agv.start, "agv.start")
         grid.check_cell(spec.agv.goal, "agv.goal")
