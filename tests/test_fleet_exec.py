@@ -285,7 +285,7 @@ def test_examples_load():
 
 
 def test_terminal_demo(tmp_path):
-    from agvplan.fleet.demo import run_terminal_demo
+    from agvplan.cli.terminal_demo import run_terminal_demo
 
     d = run_terminal_demo(tmp_path / "demo")
     assert d["solved"] and d["collisions"] == 0

@@ -118,12 +118,23 @@ def demo_command(
                      help="Folder for demo.png and demo.json (created if missing)."),
     ] = Path("agvplan-demo"),
     seed: Annotated[int, typer.Option("--seed", help="Seed of every planner run.")] = 0,
+    terminal: Annotated[
+        bool,
+        typer.Option("--terminal/--no-terminal",
+                     help="Also run the container-terminal fleet demo (ITW + execution)."),
+    ] = True,
 ) -> None:
-    """Plan the paper's scenario with every algorithm; print a comparison and write a figure.
+    """Plan the paper's scenario with every algorithm, then run a small container terminal.
 
-    The classic 20x20 map shipped with agvplan, paper start (1,19) -> goal (19,1), 100 ants,
-    150 iterations. 'arrive %' is the mean share of ants reaching the goal per iteration;
-    I_conv is the first iteration that found the final best path (SPEC 9).
+    Part 1: the classic 20x20 map shipped with agvplan, paper start (1,19) -> goal (19,1),
+    100 ants, 150 iterations, every planner; prints a comparison and writes demo.png and
+    demo.json. 'arrive %' is the mean share of ants reaching the goal per iteration; I_conv
+    is the first iteration that found the final best path (SPEC 9).
+
+    Part 2 (--terminal, default): a generated automated container terminal, a handful of AGVs
+    serving quay cranes and yard blocks, ITW planning with time windows, execution with random
+    delays and two manned vehicles crossing the apron; writes the schedule, fleet.gif,
+    terminal.png and report.md. Exit code 1 if an AGV does not arrive or anything collides.
     """
     from rich.console import Console
 
@@ -131,6 +142,15 @@ def demo_command(
     console = Console()
     console.print(comparison_table(results, "Paper scenario (classic 20x20, (1,19) -> (19,1))"))
     console.print(f"wrote {out / 'demo.png'} and {out / 'demo.json'}", highlight=False)
+    if not terminal:
+        return
+    from agvplan.cli.terminal_demo import run_terminal_demo
+
+    console.print("\n[bold]Container terminal: many AGVs with time windows[/bold]")
+    d = run_terminal_demo(out, seed=seed)
+    console.print("\n".join(d["summary"]), highlight=False)
+    if not d["solved"] or d["collisions"]:
+        raise typer.Exit(1)
 
 
 def register(app: typer.Typer) -> None:

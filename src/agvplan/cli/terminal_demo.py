@@ -95,7 +95,7 @@ def run_terminal_demo(
         + "\n",
     )
     files.append("execution.json")
-    # figures: the only place the core reaches into agvplan.viz (lazily, for the demo's files)
+    # figures (this module is part of the CLI layer, which may draw)
     from agvplan.viz.fleet import animate_fleet, plot_terminal
 
     plot_terminal(layout, out / "terminal.png", result.paths())
