@@ -64,9 +64,7 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(130) from None
     except Exception as exc:
         kinds = _kinds(exc)
-        if "NoArgsIsHelpError" in kinds:
-            ctx = getattr(exc, "ctx", None)
-            print(ctx.get_help() if ctx is not None else "see agvplan --help")
+        if "NoArgsIsHelpError" in kinds:  # typer has printed the help already
             raise SystemExit(0) from None
         if kinds & {"UsageError", "ClickException"}:
             fail(exc.format_message().replace("\n", " "))  # type: ignore[attr-defined]

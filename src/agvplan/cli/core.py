@@ -62,8 +62,7 @@ class OneLineErrorCommand(TyperCommand):
         try:
             return super().parse_args(ctx, args)
         except Exception as exc:
-            if _NO_ARGS and isinstance(exc, _NO_ARGS):
-                typer.echo(ctx.get_help())
+            if _NO_ARGS and isinstance(exc, _NO_ARGS):  # typer has printed the help already
                 raise typer.Exit(0) from None
             if isinstance(exc, _USAGE_ERRORS):
                 msg = " ".join(exc.format_message().split())
@@ -169,6 +168,9 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
             fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the usual file mode
         os.replace(tmp, p)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
