@@ -230,17 +230,22 @@ def test_sigkill_then_resume(tmp_path: Path, spawn) -> None:
     assert _stripped(out) == _stripped(tmp_path / "seq")
 
 
-def test_ctrl_c_stops_cleanly(tmp_path: Path, spawn) -> None:
+@pytest.mark.parametrize("group", [False, True], ids=["command", "process-group"])
+def test_ctrl_c_stops_cleanly(tmp_path: Path, spawn, group: bool) -> None:
     spec = _kill_spec(tmp_path)
     out = tmp_path / "out"
     db = out / "results.sqlite"
     log = tmp_path / "run.log"
     p = _start_sweep(spawn, spec, out, log)
     _wait_rows(p, db, 4)
-    os.kill(p.pid, signal.SIGINT)  # Ctrl-C to the command only
+    if group:  # a terminal's Ctrl-C: SIGINT to the command and its cluster processes
+        os.killpg(p.pid, signal.SIGINT)
+    else:
+        os.kill(p.pid, signal.SIGINT)
     assert p.wait(timeout=60) == 130, log.read_text()
-    assert "agvplan: interrupted" in log.read_text()
-    assert "Traceback" not in log.read_text()
+    text = log.read_text()
+    assert "agvplan: interrupted" in text
+    assert "Traceback" not in text and "ERROR" not in text, text
     assert _wait_group_gone(p.pid, 20), "cluster processes survived Ctrl-C"
     n = _count(db)
     exp = load_spec(spec)

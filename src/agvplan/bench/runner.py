@@ -115,6 +115,17 @@ def _restore_heap_allocation(threshold: int = 16 << 20) -> bool:
         return False
 
 
+def _ignore_sigint() -> bool:
+    """In a worker of our own local cluster: leave Ctrl-C to the client, which stops cleanly."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return False
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return True
+
+
 def warm_up(algorithms: Iterable[str]) -> float:
     """Compile/load the numba kernels of ``algorithms`` with tiny runs on a 5x5 map (seconds).
 
@@ -349,9 +360,10 @@ def _run_dask(
                 processes=True,
                 host="127.0.0.1",
                 dashboard_address=None,
-                silence_logs=logging.ERROR,
+                silence_logs=logging.CRITICAL,  # task errors reach the client anyway
             )
             client = Client(cluster)
+            client.run(_ignore_sigint)
         else:
             try:
                 client = Client(scheduler, timeout="10s")
@@ -393,6 +405,7 @@ def _run_dask(
         phases["runs"] = time.perf_counter() - t
         return n_live
     except BaseException:
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)  # quiet shutdown noise
         if client is not None and futures:
             try:
                 client.cancel(futures)
