@@ -36,6 +36,9 @@ class _BenchGroup(TyperGroup):
     them as one line with exit code 2.
     """
 
+    def collect_usage_pieces(self, ctx: click.Context) -> list[str]:
+        return ["SPEC --out DIR [OPTIONS]  |  export DIR --csv|--parquet"]
+
     def invoke(self, ctx: click.Context) -> object:
         try:
             return super().invoke(ctx)
@@ -81,7 +84,9 @@ bench_app = typer.Typer(
 @bench_app.callback(invoke_without_command=True)
 def bench(
     ctx: typer.Context,
-    spec: Path = typer.Argument(None, help="Experiment spec (YAML), see benchmarks/specs/."),
+    spec: Path = typer.Argument(
+        None, metavar="SPEC", help="Experiment spec (YAML), see benchmarks/specs/."
+    ),
     out: Path = typer.Option(None, "--out", "-o", help="Output directory (results.sqlite)."),
     workers: int = typer.Option(
         None, "--workers", "-w", help="Local worker processes (default: all cores; 0 = no Dask)."
