@@ -73,6 +73,29 @@ def overhead(repeats: int = 3) -> None:
         print(f"  {label:<18} {t:7.3f} s = {t / n * 1e3:.2f} ms/run{extra}")
 
 
+def _solo_loop(_: int = 0) -> float:
+    from agvplan import builtin_map, plan
+
+    g = builtin_map("classic")
+    plan(g, (0, 1), (18, 19), "taca", seed=0, ants=40, iterations=80)
+    t0 = time.perf_counter()
+    for s in range(60):
+        plan(g, (0, 1), (18, 19), "taca", seed=s, ants=40, iterations=80)
+    return time.perf_counter() - t0
+
+
+def hardware_ceiling(workers: int) -> float:
+    """Efficiency of ``workers`` plain processes running the same loop at once (no harness)."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    with ctx.Pool(1) as pool:
+        solo = pool.map(_solo_loop, [0])[0]
+    with ctx.Pool(workers) as pool:
+        together = max(pool.map(_solo_loop, range(workers)))
+    return solo / together
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--spec", type=Path, default=HERE / "specs" / "quick.yaml")
@@ -125,6 +148,9 @@ def main() -> None:
         (t1, r1), (tw, rw) = results[1], results[w]
         print(f"parallel efficiency {w} workers: run phase {r1 / (w * rw):.2f}, "
               f"end to end {t1 / (w * tw):.2f}")
+    ceiling = hardware_ceiling(args.workers)
+    print(f"hardware ceiling: {args.workers} plain processes running the same loop at once reach "
+          f"efficiency {ceiling:.2f} on this machine right now (1.00 = {args.workers} free cores)")
     overhead()
 
 
