@@ -39,7 +39,8 @@ _SCALARS = (
 _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc mallopt parameters
 _HEAP_FIXED = False
 
-Job = tuple[str, tuple[int, int], tuple[int, int], str, dict[str, Any], int]
+#: (kind, key, start or AGV pairs, goal or None, algorithm, params, seed)
+Job = tuple[str, str, Any, Any, str, dict[str, Any], int]
 
 
 @dataclass
@@ -70,11 +71,15 @@ def execute_batch(grid: GridMap, jobs: Sequence[Job], history: bool = True) -> l
         _restore_heap_allocation()
     host = f"{socket.gethostname()}:{os.getpid()}"
     out = []
-    for key, start, goal, algorithm, params, seed in jobs:
+    for kind, key, a, b, algorithm, params, seed in jobs:
         t0 = time.perf_counter()
         error = None
+        metrics = None
         try:
-            d = make_planner(algorithm, **params).plan(grid, start, goal, seed=seed).to_dict()
+            if kind == "fleet":
+                d, metrics = _fleet_run(grid, a, algorithm, params, seed)
+            else:
+                d = make_planner(algorithm, **params).plan(grid, a, b, seed=seed).to_dict()
         except Exception as exc:  # noqa: BLE001 - recorded, the sweep goes on
             d = {"status": "error"}
             error = f"{type(exc).__name__}: {exc}".splitlines()[0]
@@ -83,6 +88,7 @@ def execute_batch(grid: GridMap, jobs: Sequence[Job], history: bool = True) -> l
             key=key,
             path=d.get("path"),
             history=d.get("history") if history else None,
+            metrics=metrics,
             wall_s=time.perf_counter() - t0,
             worker=host,
             error=error,
@@ -90,6 +96,32 @@ def execute_batch(grid: GridMap, jobs: Sequence[Job], history: bool = True) -> l
         )
         out.append(row)
     return out
+
+
+def _fleet_run(
+    grid: GridMap, pairs: Sequence[Any], method: str, params: dict[str, Any], seed: int
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """One :func:`agvplan.fleet.plan_fleet` run mapped onto the store's columns.
+
+    ``status`` is ``solved`` or ``failed``; ``length`` = sum of costs, ``optimal_length`` = its
+    lower bound (sum of single-AGV optima), ``gap`` = their ratio - 1, ``runtime_s`` = planning
+    time, ``path`` = every AGV's timed path; the full metrics object goes to ``metrics``.
+    """
+    from agvplan.fleet import AgentSpec, make_instance, plan_fleet
+
+    agents = [AgentSpec(id=i, start=tuple(s), goals=[tuple(g)]) for i, (s, g) in enumerate(pairs)]
+    result = plan_fleet(make_instance(grid, agents), method, seed=seed, **params)
+    m = result.metrics()
+    soc, lb = m.get("sum_of_costs"), m.get("sum_of_costs_lower_bound")
+    d = {
+        "status": "solved" if result.solved else "failed",
+        "length": float(soc) if soc is not None else None,
+        "optimal_length": float(lb) if lb is not None else None,
+        "gap": (soc / lb - 1.0) if soc is not None and lb else None,
+        "runtime_s": float(result.planning_time_s),
+        "path": [[list(map(int, c)) for c in p] for p in result.paths()],
+    }
+    return d, m
 
 
 def _restore_heap_allocation(threshold: int = 16 << 20) -> bool:
@@ -142,7 +174,10 @@ def warm_up(algorithms: Iterable[str]) -> float:
         try:
             planner = make_planner(name, ants=2, iterations=2)
         except InputError:
-            planner = make_planner(name)
+            try:
+                planner = make_planner(name)
+            except InputError:
+                continue  # not a single-AGV planner
         planner.plan(grid, (0, 0), (4, 4), seed=0)
     return time.perf_counter() - t0
 
@@ -153,6 +188,8 @@ def _static_row(exp: Experiment, run: RunSpec) -> dict[str, Any]:
     g = info.grid
     return {
         "key": run.key,
+        "kind": run.kind,
+        "agents": None if run.agents is None else len(run.agents),
         "spec_hash": exp.spec_hash,
         "experiment": exp.name,
         "map": info.name,
@@ -163,6 +200,7 @@ def _static_row(exp: Experiment, run: RunSpec) -> dict[str, Any]:
         "map_free": g.n_free,
         "connectivity": g.connectivity,
         "corner_cutting": g.corner_cutting,
+        "scen": run.source,
         "start": list(run.start),
         "goal": list(run.goal),
         "bucket": run.bucket,
@@ -190,7 +228,9 @@ def _batches(
 
 
 def _job(r: RunSpec) -> Job:
-    return (r.key, r.start, r.goal, r.algorithm, r.params, r.seed)
+    if r.kind == "fleet":
+        return ("fleet", r.key, r.agents, None, r.algorithm, r.params, r.seed)
+    return ("plan", r.key, r.start, r.goal, r.algorithm, r.params, r.seed)
 
 
 class _Progress:

@@ -28,6 +28,7 @@ import itertools
 import json
 import os
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -46,12 +47,14 @@ from agvplan.planners.base import get_planner
 
 __all__ = [
     "AlgorithmSpec",
+    "FleetSpec",
     "Experiment",
     "MapInfo",
     "PairSource",
     "RunSpec",
     "SpecModel",
     "expand_spec",
+    "fleet_key",
     "load_spec",
     "map_hash",
     "run_key",
@@ -126,13 +129,28 @@ class AlgorithmSpec(_Strict):
     time_limit: float | None = Field(default=None, gt=0)
 
 
+class FleetSpec(_Strict):
+    """A multi-AGV instance family: the first ``agents`` rows of each MAPF ``.scen`` on ``map``."""
+
+    map: str
+    scen: str
+    agents: list[int] = Field(min_length=1)
+
+
 class SpecModel(_Strict):
-    """The top level of a spec file (see the module docstring and ``benchmarks/specs/``)."""
+    """The top level of a spec file (see the module docstring and ``benchmarks/specs/``).
+
+    ``kind: plan`` (default) sweeps single-AGV planners over ``maps`` x ``pairs``;
+    ``kind: fleet`` sweeps :func:`agvplan.fleet.plan_fleet` methods (``itw``, ``sipp``,
+    ``independent``, given as ``algorithms`` with ``plan_fleet`` keyword ``params``) over
+    ``fleets``.
+    """
 
     name: str = "experiment"
     description: str = ""
-    kind: Literal["plan"] = "plan"
-    maps: list[str | MapSpec] = Field(min_length=1)
+    kind: Literal["plan", "fleet"] = "plan"
+    maps: list[str | MapSpec] = Field(default_factory=list)
+    fleets: list[FleetSpec] = Field(default_factory=list)
     pairs: list[PairSource] = Field(default_factory=list)
     connectivity: Literal[4, 8] = 8
     corner_cutting: bool = False
@@ -156,7 +174,11 @@ class MapInfo:
 
 @dataclass(frozen=True)
 class RunSpec:
-    """One run: everything that determines its result, plus descriptive extras."""
+    """One run: everything that determines its result, plus descriptive extras.
+
+    For ``kind == "fleet"`` runs ``start``/``goal`` are the first AGV's and ``agents`` holds
+    every AGV's ``(start, goal)``; ``algorithm`` is the ``plan_fleet`` method.
+    """
 
     key: str
     map_index: int
@@ -168,6 +190,9 @@ class RunSpec:
     seed: int
     bucket: int | None = None
     scen_optimal: float | None = None
+    kind: str = "plan"
+    agents: tuple[tuple[tuple[int, int], tuple[int, int]], ...] | None = None
+    source: str | None = None
 
 
 @dataclass
@@ -185,8 +210,14 @@ class Experiment:
 
     @property
     def algorithms(self) -> list[str]:
-        """Distinct planner names, in order of appearance."""
-        return list(dict.fromkeys(r.algorithm for r in self.runs))
+        """Distinct single-AGV planner names used by the runs (fleet runs: their planner)."""
+        names = []
+        for r in self.runs:
+            if r.kind == "fleet":
+                names += ["astar", str(r.params.get("planner", "iaca-adpa"))]
+            else:
+                names.append(r.algorithm)
+        return list(dict.fromkeys(names))
 
 
 # --------------------------------------------------------------------------- keys
@@ -196,6 +227,25 @@ def map_hash(grid: GridMap) -> str:
     h.update(f"{grid.height}x{grid.width};c{grid.connectivity};cc{int(grid.corner_cutting)};".encode())
     h.update(np.packbits(grid.blocked, axis=None).tobytes())
     return h.hexdigest()
+
+
+def fleet_key(
+    map_digest: str,
+    agents: Sequence[tuple[tuple[int, int], tuple[int, int]]],
+    method: str,
+    params: dict[str, Any],
+    seed: int,
+) -> str:
+    """Stable key of one fleet run: like :func:`run_key` with every AGV's start and goal."""
+    payload = {
+        "kind": "fleet",
+        "map": map_digest,
+        "agents": [[int(s[0]), int(s[1]), int(g[0]), int(g[1])] for s, g in agents],
+        "algorithm": method,
+        "params": params,
+        "seed": int(seed),
+    }
+    return hashlib.sha256(_canonical(payload).encode()).hexdigest()[:32]
 
 
 def _canonical(obj: Any) -> str:
@@ -396,6 +446,13 @@ def expand_spec(raw: dict[str, Any], base: Path, source: str = "<spec>") -> Expe
     if len(set(seeds)) != len(seeds):
         raise fail("seeds", "duplicate seeds")
 
+    if spec.kind == "fleet":
+        return _expand_fleet(spec, seeds, base, source, label, fail)
+    if not spec.maps:
+        raise fail("maps", "List should have at least 1 item after validation, not 0")
+    if spec.fleets:
+        raise fail("fleets", "only for kind: fleet")
+
     # algorithms: planner exists, every grid point instantiates
     algo_runs: list[tuple[str, str, dict[str, Any]]] = []
     for i, alg in enumerate(spec.algorithms):
@@ -477,11 +534,124 @@ def expand_spec(raw: dict[str, Any], base: Path, source: str = "<spec>") -> Expe
                         continue  # the same run listed twice (e.g. overlapping globs)
                     seen.add(key)
                     runs.append(RunSpec(key, mi, start, goal, name, tag, params, seed, bucket, opt))
+    return _experiment(spec, source, maps, runs)
+
+
+def _experiment(spec: SpecModel, source: str, maps: list[MapInfo], runs: list[RunSpec]) -> Experiment:
     dumped_spec = spec.model_dump(mode="json")
     spec_hash = hashlib.sha256(_canonical(dumped_spec).encode()).hexdigest()[:16]
     return Experiment(
         spec.name, dumped_spec, spec_hash, source, maps, runs, spec.batch_size, spec.history
     )
+
+
+def _grid_combos(alg: AlgorithmSpec) -> list[tuple[dict[str, Any], str]]:
+    names = list(alg.grid)
+    out = []
+    for combo in itertools.product(*(alg.grid[n] for n in names)):
+        given = {**alg.params, **dict(zip(names, combo, strict=True))}
+        tag = alg.label or alg.name
+        if names:
+            tag += "[" + ",".join(f"{n}={v}" for n, v in zip(names, combo, strict=True)) + "]"
+        out.append((given, tag))
+    return out
+
+
+_FLEET_PARAMS = {
+    "planner": str, "planner_params": dict, "reroute": str, "margin": int, "order": str,
+    "w_max": (int, type(None)), "priority_swap": bool, "reserve_starts": bool, "restarts": int,
+}
+
+
+def _check_fleet_params(params: dict[str, Any]) -> None:
+    """Validate ``plan_fleet`` keyword parameters (names, types, choices, the planner)."""
+    from agvplan.fleet import ORDERS, REROUTES
+
+    for k, v in params.items():
+        if k not in _FLEET_PARAMS:
+            raise InputError(f"unknown parameter {k!r}; known: {', '.join(_FLEET_PARAMS)}")
+        want = _FLEET_PARAMS[k]
+        if not isinstance(v, want) or (want is int and isinstance(v, bool)):
+            raise InputError(f"parameter {k!r} has the wrong type (got {v!r})")
+        if k in ("margin", "restarts") and v < 0:
+            raise InputError(f"parameter {k!r} must be >= 0, got {v!r}")
+    if params.get("reroute", "detour") not in REROUTES:
+        raise InputError(f"parameter 'reroute' must be one of {', '.join(REROUTES)}")
+    if params.get("order", "release") not in ORDERS:
+        raise InputError(f"parameter 'order' must be one of {', '.join(ORDERS)}")
+    planner = params.get("planner", "iaca-adpa")
+    get_planner(planner)(**(params.get("planner_params") or {}))
+
+
+def _expand_fleet(
+    spec: SpecModel, seeds: list[int], base: Path, source: str, label: str, fail: Any
+) -> Experiment:
+    """Expand a ``kind: fleet`` spec: (fleet instance x method config x seed)."""
+    from agvplan.fleet import METHODS, AgentSpec, make_instance
+
+    if not spec.fleets:
+        raise fail("fleets", "a fleet spec needs at least one entry")
+    if spec.maps or spec.pairs:
+        raise fail("maps" if spec.maps else "pairs", "not used by kind: fleet (give fleets)")
+    configs: list[tuple[str, str, dict[str, Any]]] = []
+    for i, alg in enumerate(spec.algorithms):
+        where = f"algorithms[{i}]"
+        if alg.name not in METHODS:
+            raise fail(f"{where}.name", f"unknown fleet method {alg.name!r}; known: "
+                       + ", ".join(METHODS))
+        for given, tag in _grid_combos(alg):
+            try:
+                _check_fleet_params(given)
+            except InputError as exc:
+                raise fail(f"{where}.{'grid' if alg.grid else 'params'}", exc) from None
+            configs.append((alg.name, tag, dict(sorted(given.items()))))
+    maps: list[MapInfo] = []
+    runs: list[RunSpec] = []
+    seen: set[str] = set()
+    moves = {"connectivity": spec.connectivity, "corner_cutting": spec.corner_cutting}
+    for i, fl in enumerate(spec.fleets):
+        where = f"fleets[{i}]"
+        try:
+            map_file = _resolve_paths(fl.map, base, f"{where}.map")[0]
+            scens = _resolve_paths(fl.scen, base, f"{where}.scen")
+        except InputError as exc:
+            raise InputError(f"{label}: {exc}") from None
+        try:
+            grid = load_map(map_file, **moves)
+        except InputError as exc:
+            raise fail(f"{where}.map", exc) from None
+        digest = map_hash(grid)
+        maps.append(MapInfo(grid.name, str(map_file), digest, grid))
+        mi = len(maps) - 1
+        for scen in scens:
+            try:
+                rows = read_scen(scen)
+            except InputError as exc:
+                raise fail(f"{where}.scen", exc) from None
+            for n in fl.agents:
+                if not 1 <= n <= len(rows):
+                    raise fail(f"{where}.agents", f"{n} AGVs asked, {scen.name} has {len(rows)} rows")
+                agents = [AgentSpec(id=r.row, start=r.start, goals=[r.goal]) for r in rows[:n]]
+                try:
+                    if any((r.map_width, r.map_height) != (grid.width, grid.height)
+                           for r in rows[:n]):
+                        raise InputError(f"{scen.name} is not for the {grid.width}x{grid.height} "
+                                         f"map {grid.name}")
+                    make_instance(grid, agents, str(map_file))
+                except InputError as exc:
+                    raise fail(f"{where}.scen", exc) from None
+                pairs = tuple((a.start, a.goal) for a in agents)
+                for method, tag, params in configs:
+                    for seed in seeds:
+                        key = fleet_key(digest, pairs, method, params, seed)
+                        if key in seen:
+                            continue
+                        seen.add(key)
+                        runs.append(RunSpec(
+                            key, mi, pairs[0][0], pairs[0][1], method, f"{tag} ({n} AGVs)",
+                            params, seed, kind="fleet", agents=pairs, source=scen.name,
+                        ))
+    return _experiment(spec, source, maps, runs)
 
 
 def _pairs(

@@ -37,6 +37,7 @@ DB_NAME = "results.sqlite"
 #: Columns of ``runs`` with their SQLite types, in order.
 COLUMNS: tuple[tuple[str, str], ...] = (
     ("key", "TEXT PRIMARY KEY"),
+    ("kind", "TEXT"),
     ("spec_hash", "TEXT"),
     ("experiment", "TEXT"),
     ("map", "TEXT"),
@@ -47,6 +48,8 @@ COLUMNS: tuple[tuple[str, str], ...] = (
     ("map_free", "INTEGER"),
     ("connectivity", "INTEGER"),
     ("corner_cutting", "INTEGER"),
+    ("agents", "INTEGER"),
+    ("scen", "TEXT"),
     ("start", "TEXT"),
     ("goal", "TEXT"),
     ("bucket", "INTEGER"),
@@ -69,6 +72,7 @@ COLUMNS: tuple[tuple[str, str], ...] = (
     ("wall_s", "REAL"),
     ("path", "TEXT"),
     ("history", "TEXT"),
+    ("metrics", "TEXT"),
     ("worker", "TEXT"),
     ("error", "TEXT"),
     ("finished_at", "REAL"),
@@ -81,7 +85,7 @@ EXPORT_COLUMNS = (
     "key", "status", "length", "optimal_length", "gap", "turns", "turning_angle", "iterations",
     "best_iteration", "stable_iteration", "runtime_s", "ant_steps", "algorithm", "label", "params",
     "map", "map_width", "map_height", "start", "goal", "seed", "bucket", "scen_optimal",
-    "wall_s", "worker", "error",
+    "kind", "agents", "scen", "wall_s", "worker", "error",
 )
 
 
@@ -111,6 +115,10 @@ class Store:
             self.conn.execute("PRAGMA synchronous=NORMAL")
             cols = ", ".join(f"{c} {t}" for c, t in COLUMNS)
             self.conn.execute(f"CREATE TABLE IF NOT EXISTS runs ({cols})")
+            have = {r[1] for r in self.conn.execute("PRAGMA table_info(runs)")}
+            for c, t in COLUMNS:  # stores written by an older agvplan gain the new columns
+                if c not in have:
+                    self.conn.execute(f"ALTER TABLE runs ADD COLUMN {c} {t}")
             self.conn.execute(
                 "CREATE TABLE IF NOT EXISTS manifest (id INTEGER PRIMARY KEY AUTOINCREMENT, "
                 "created_at REAL, spec_hash TEXT, data TEXT)"
