@@ -13,6 +13,35 @@ Relative paths are relative to the spec file. ``${VAR}`` is replaced by the envi
 found in an ancestor of the spec file's directory (``/work/shared/data`` for the specs in
 ``benchmarks/specs/`` of a checkout at ``/work/main``). ``builtin:NAME`` is a shipped 20x20 map.
 
+Example
+-------
+A planner sweep (``kind: plan``, the default; see ``benchmarks/specs/quick.yaml``)::
+
+    name: demo
+    maps:
+      - builtin:classic
+      - path: ${AGVPLAN_SHARED_DATA}/movingai/grid/dao/arena.map
+        pairs: [{scen: auto, buckets: "2:13:3", per_bucket: 1}]
+    pairs: [{paper: true}, {random: 2, seed: 0}, {start: [0, 1], goal: [18, 19]}]
+    algorithms:
+      - name: astar
+      - {name: iaca-adpa, params: {ants: 40, iterations: 80}, grid: {theta: [5, 10]}}
+    seeds: 5            # or a list [0, 3, 7]; A* runs once per pair (it ignores the seed)
+    time_limit: 30      # passed to every colony as its time_limit parameter
+
+A fleet sweep (``kind: fleet``; the first ``agents`` rows of each MAPF scen)::
+
+    kind: fleet
+    connectivity: 4
+    fleets:
+      - map: ${AGVPLAN_SHARED_DATA}/movingai/mapf/random-32-32-10/random-32-32-10.map
+        scen: ${AGVPLAN_SHARED_DATA}/movingai/mapf/random-32-32-10/*-random-[1-5].scen
+        agents: [5, 10, 20]
+    algorithms:
+      - name: sipp
+      - {name: itw, params: {planner: iaca-adpa+, planner_params: {ants: 20}}}
+    seeds: 3
+
 Run key
 -------
 ``sha256`` of the canonical JSON of (map content hash, start, goal, algorithm, the parameters as
