@@ -240,6 +240,7 @@ class _Progress:
         self.enabled = enabled
         self.t0 = time.perf_counter()
         self.done = 0
+        self.first = 0
         if not enabled:
             return
         from rich.console import Console
@@ -267,10 +268,17 @@ class _Progress:
         self.bar.start()
 
     def advance(self, n: int) -> None:
+        """Count ``n`` finished runs; the rate is measured from the first finished batch on
+        (so cluster start-up and warm-up do not dilute it)."""
+        now = time.perf_counter()
+        if self.done == 0:
+            self.t0, self.first = now, n
         self.done += n
         if self.enabled:
-            rate = self.done / max(time.perf_counter() - self.t0, 1e-9)
-            self.bar.update(self.task, advance=n, rate=f"{rate:.1f} runs/s")
+            text = "- runs/s"
+            if self.done > self.first:
+                text = f"{(self.done - self.first) / max(now - self.t0, 1e-9):.1f} runs/s"
+            self.bar.update(self.task, advance=n, rate=text)
 
     def close(self) -> None:
         if self.enabled:
