@@ -68,10 +68,16 @@ def _summary(d: dict, title: str) -> None:
     ex = m.get("execution")
     if ex:
         typer.echo(
-            f"execution: {ex['completed']}/{ex['n_agents']} arrived, collisions {ex['collisions']}, "
-            f"makespan {ex['makespan']} (planned {ex['planned_makespan']}), delay cost "
-            f"{ex['delay_cost']} steps, {ex['injected_delays']} injected delays"
+            f"execution ({ex.get('local', 'order')}): {ex['completed']}/{ex['n_agents']} arrived, "
+            f"collisions {ex['collisions']}, makespan {ex['makespan']} (planned "
+            f"{ex['planned_makespan']}), delay cost {ex['delay_cost']} steps, "
+            f"{ex['injected_delays']} injected delays"
         )
+        if "events" in ex:
+            typer.echo("window events: " + ", ".join(f"{k} {v}" for k, v in ex["events"].items()))
+        if ex.get("unfinished"):
+            typer.echo(f"not arrived (deadlock or step limit): "
+                       f"{', '.join(str(i) for i in ex['unfinished'][:20])}")
 
 
 def fleet_command(
@@ -98,6 +104,10 @@ def fleet_command(
     gif: Annotated[Path | None, typer.Option("--gif", help="animated GIF output")] = None,
     execute: Annotated[bool, typer.Option("--execute", help="run the schedule")] = False,
     delay_prob: Annotated[float, typer.Option(help="random delay probability (--execute)")] = 0.0,
+    local: Annotated[
+        str, typer.Option("--local", help="execution: order (planned visit order) | window "
+                          "(scroll window + PSO against the other AGVs)")
+    ] = "order",
 ) -> None:
     """Plan many AGVs on one map (ITW, SIPP, or independently) and write the schedule."""
     from agvplan.cli.core import parse_set
@@ -108,6 +118,8 @@ def fleet_command(
         raise InputError(f"--connectivity must be 4 or 8, got {connectivity}")
     if not 0.0 <= delay_prob < 1.0:
         raise InputError(f"--delay-prob must be in [0, 1), got {delay_prob}")
+    if local not in ("order", "window"):
+        raise InputError(f"--local must be 'window' or 'order', got {local!r}")
     _check_out(json_out, ".json", "--json")
     _check_out(gif, ".gif", "--gif")
     inst = _instance(target, scen, agents, connectivity)
@@ -118,7 +130,8 @@ def fleet_command(
     ok = result.solved
     execution = None
     if execute:
-        execution = execute_schedule(result, delay_prob=delay_prob, seed=seed, margin=margin)
+        execution = execute_schedule(result, delay_prob=delay_prob, seed=seed, margin=margin,
+                                     local=local)
         result.extra["execution"] = execution.metrics
         ok = ok and execution.metrics["collisions"] == 0 and not execution.metrics["deadlock"]
     if json_out is not None:

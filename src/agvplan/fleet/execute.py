@@ -31,6 +31,7 @@ import numpy as np
 
 from agvplan.errors import InputError
 from agvplan.fleet.schedule import FleetResult
+from agvplan.planners.astar import astar
 
 __all__ = ["Execution", "execute_schedule", "count_collisions"]
 
@@ -44,6 +45,10 @@ class Execution:
     paths: list[list[Cell]]
     obstacles: list[list[Cell | None]]
     metrics: dict[str, Any] = field(default_factory=dict)
+    #: Scroll-window decisions ``{t, kind, agv, detail}`` (``local="window"`` only).
+    events: list[dict[str, Any]] = field(default_factory=list)
+    #: Executed arrival step at every goal of every AGV (``local="window"`` only; -1 = never).
+    arrivals: list[list[int]] = field(default_factory=list)
 
 
 def _route(path: Sequence[Cell]):
@@ -105,29 +110,16 @@ def count_collisions(paths: Sequence[Sequence[Cell | None]]) -> int:
     return n
 
 
-def execute_schedule(
+def _execute_order(
     result: FleetResult,
     *,
-    delay_prob: float = 0.0,
-    seed: int = 0,
-    obstacles: Sequence[Sequence[Cell]] = (),
-    margin: int = 0,
-    max_steps: int | None = None,
+    delay_prob: float,
+    seed: int,
+    obstacles: Sequence[Sequence[Cell]],
+    margin: int,
+    max_steps: int | None,
 ) -> Execution:
-    """Run ``result``'s schedule (see the module docstring).
-
-    Parameters
-    ----------
-    delay_prob : float
-        Probability that an AGV that could move is held for one step (a random delay).
-    obstacles : list of timed paths
-        Moving obstacles; each follows its path (``None`` = not on the map yet), waits while an
-        AGV or another vehicle blocks its next cell, and disappears after its last cell.
-    margin : int
-        The schedule's safety margin; >= 1 forbids following during execution too.
-    """
-    if not 0.0 <= delay_prob < 1.0:
-        raise InputError(f"--delay-prob must be in [0, 1), got {delay_prob}")
+    """The planned-order executor (``local="order"``, see the module docstring)."""
     rng = np.random.default_rng(seed)
     agents = [a for a in result.agents if a.solved]
     parked = [tuple(a.spec.start) for a in result.agents if not a.solved]
@@ -331,5 +323,497 @@ def execute_schedule(
         "side_steps": side_steps,
         "delay_prob": delay_prob,
         "deadlock": not all(done),
+        "local": "order",
+        "unfinished": [agents[i].spec.id for i in range(len(agents)) if not done[i]],
     }
     return Execution(paths, obs_tracks, m)
+
+
+# ===================================================================================== window
+def _legs(a) -> tuple[list[list[Cell]], list[int]]:
+    """Split a timed multi-goal path into legs (timed cells from a departure up to the next
+    goal's arrival) and the service times at the end of each leg."""
+    path = [tuple(c) for c in a.path]
+    legs: list[list[Cell]] = []
+    services: list[int] = []
+    begin = 0
+    arrivals = a.arrivals or [len(path) - 1]
+    for k, arr in enumerate(arrivals):
+        legs.append(path[min(begin, arr) : arr + 1])  # a goal may repeat at one arrival
+        s = int(a.spec.services[k]) if k < len(arrivals) - 1 and k < len(a.spec.services) else 0
+        services.append(s)
+        begin = arr + s
+    return legs, services
+
+
+def _move_vehicles(obstacles, ptr, occupied: set[Cell], tracks, blocked_by: dict):
+    """Advance the manned vehicles one step (they wait while their next cell is occupied).
+
+    Returns their cells now, their cells next step and their moves; ``blocked_by`` receives
+    ``occupied cell -> vehicle cell`` for every vehicle waiting in front of an AGV.
+    """
+    now: set[Cell] = set()
+    nxt_cells: set[Cell] = set()
+    moves: list[tuple[Cell, Cell]] = []
+    cur_all = {tuple(o[ptr[j]]) for j, o in enumerate(obstacles)
+               if ptr[j] < len(o) and o[ptr[j]] is not None}
+    for j, o in enumerate(obstacles):
+        if ptr[j] >= len(o):
+            tracks[j].append(None)
+            continue
+        cur = None if o[ptr[j]] is None else tuple(o[ptr[j]])
+        if cur is not None:
+            now.add(cur)
+        if ptr[j] + 1 >= len(o):
+            ptr[j] += 1  # leaves the scene after its last cell
+            tracks[j].append(None)
+            continue
+        nxt = None if o[ptr[j] + 1] is None else tuple(o[ptr[j] + 1])
+        if nxt is not None and nxt != cur and (
+            nxt in occupied or nxt in cur_all or nxt in nxt_cells
+        ):
+            if nxt in occupied and cur is not None:
+                blocked_by[nxt] = cur
+            nxt_cells.add(cur)  # waits (a vehicle never waits while absent)
+            tracks[j].append(cur)
+            continue
+        ptr[j] += 1
+        if nxt is not None:
+            nxt_cells.add(nxt)
+            if cur is not None and nxt != cur:
+                moves.append((cur, nxt))
+        tracks[j].append(nxt)
+    return now, nxt_cells, moves
+
+
+def _make_replanner(grid, goal_of, planner: str, rng):
+    """Global re-planner of SPEC 7.3 item 2 to the current leg's goal (A* for speed by default,
+    else a registered planner); cells held by moving obstacles are closed."""
+    from agvplan.dynamic.simulate import HeldCellsGrid, global_plan
+
+    def replan(cell: Cell, blocked: set[Cell]) -> list[Cell] | None:
+        g2 = HeldCellsGrid(grid, blocked)
+        goal = goal_of()
+        if planner == "astar":
+            return astar(g2, cell, goal)[0]
+        return global_plan(g2, cell, goal, planner, None, int(rng.integers(0, 2**31 - 1)))
+
+    return replan
+
+
+def _aside_cell(grid, pos: Cell, vehicle: Cell, taken: set[Cell], route: list[Cell]):
+    """A free neighbour out of the line of a vehicle waiting in front of the AGV."""
+    d = (pos[0] - vehicle[0], pos[1] - vehicle[1])
+    ahead = (pos[0] + d[0], pos[1] + d[1])
+    target = route[1] if len(route) > 1 else pos
+    best = None
+    for x, y, _ in grid.neighbors(*pos):
+        c = (x, y)
+        if c in taken or c == vehicle:
+            continue
+        key = (c == ahead, max(abs(x - target[0]), abs(y - target[1])), c)
+        if best is None or key < best[0]:
+            best = (key, c)
+    return None if best is None else best[1]
+
+
+def _yield_route(grid, start: Cell, keep_clear: set[Cell], others: set[Cell], goal: Cell,
+                 radius: int) -> list[Cell] | None:
+    """[R] Where a yielding AGV goes: the nearest cell off ``keep_clear`` (the asking AGV's
+    route) by a path through free cells nobody holds now, a pause of ``radius`` steps there,
+    then the shortest way back to its goal. ``None`` if no such cell is within ``4 radius``."""
+    from collections import deque
+
+    prev: dict[Cell, Cell | None] = {start: None}
+    q = deque([(start, 0)])
+    found = None
+    while q:
+        c, d = q.popleft()
+        if c not in keep_clear:
+            found = c
+            break
+        if d >= 4 * radius:
+            continue
+        for x, y, _ in grid.neighbors(*c):
+            nb = (x, y)
+            if nb not in prev and nb not in others:
+                prev[nb] = c
+                q.append((nb, d + 1))
+    if found is None:
+        return None
+    out = [found]
+    while prev[out[-1]] is not None:
+        out.append(prev[out[-1]])
+    out.reverse()
+    back = astar(grid, found, goal)[0] or [found]
+    return out + [found] * radius + list(back[1:])
+
+
+def _execute_window(
+    result: FleetResult,
+    *,
+    delay_prob: float,
+    seed: int,
+    obstacles: Sequence[Sequence[Cell | None]],
+    margin: int,
+    max_steps: int | None,
+    radius: int,
+    replan: str,
+    stall_limit: int | None,
+) -> Execution:
+    """Scroll-window execution (``local="window"``, SPEC 7.1-7.3 and 8.3 last bullet).
+
+    Every AGV follows its timed path leg by leg (a leg ends at a goal, where the AGV is held
+    for the goal's service time) under its own :class:`~agvplan.dynamic.window.ScrollWindow`,
+    which senses the other AGVs, the parked (unplanned) AGVs and the manned vehicles inside
+    its radius by their current cells only and acts as for a single AGV (wait on side,
+    PSO local re-plan, block-and-bypass, global re-plan, step aside). The AGVs decide one after
+    the other in a fixed priority order (the schedule's order); a final safety check then
+    commits the moves: a move may enter a cell only if it is free now, or (margin 0,
+    following) its occupant has committed to leave it and not towards the mover (no swap), or
+    the movers form a rotation; it may not enter a committed cell nor cross a committed
+    diagonal. Rejected movers wait, which is always safe: nobody may enter a cell whose
+    occupant has not committed to leave it, and vehicles wait for AGVs in front of them. An
+    AGV in front of a waiting vehicle steps aside.
+    """
+    from agvplan.dynamic.window import EVENT_KINDS, ScrollWindow
+
+    rng = np.random.default_rng(seed)
+    grid = result.instance.grid
+    agents = [a for a in result.agents if a.solved]
+    n = len(agents)
+    parked = [tuple(a.spec.start) for a in result.agents if not a.solved]
+    keys = [f"agv:{a.spec.id}" for a in agents]
+    legs, services = zip(*[_legs(a) for a in agents], strict=True) if agents else ((), ())
+    leg = [0] * n
+    route = [list(legs[i][0]) for i in range(n)]
+    pos = [route[i][0] for i in range(n)]
+    hold = [0] * n
+    finish = [-1] * n
+    arrivals: list[list[int]] = [[] for _ in range(n)]
+
+    def leg_goal(i: int) -> Cell:
+        return legs[i][leg[i]][-1]
+
+    windows = []
+    for i in range(n):
+        w = ScrollWindow(grid, leg_goal(i), radius=radius, rng=rng,
+                         replan=_make_replanner(grid, lambda i=i: leg_goal(i), replan, rng))
+        windows.append(w)
+    # before t = 0 every AGV stood at its start: prime the windows (velocity 0 is known)
+    start_view = {k: c for k, c in zip(keys, pos, strict=True)}
+    start_view.update({f"parked:{k}": c for k, c in enumerate(parked)})
+    for i, w in enumerate(windows):
+        w.sense(-1, pos[i], {k: c for k, c in start_view.items() if k != keys[i]})
+
+    def arrived(i: int) -> bool:
+        return pos[i] == leg_goal(i) and all(c == pos[i] for c in route[i])
+
+    for i in range(n):
+        if arrived(i) and leg[i] == len(legs[i]) - 1:
+            finish[i] = 0
+    obs_ptr = [0] * len(obstacles)
+    obs_tracks: list[list[Cell | None]] = [
+        [tuple(o[0]) if o and o[0] is not None else None] for o in obstacles
+    ]
+    paths = [[pos[i]] for i in range(n)]
+    horizon = max([len(a.path) for a in agents] + [len(o) for o in obstacles] + [1])
+    limit = max_steps if max_steps is not None else 4 * horizon + 200
+    stall_max = stall_limit if stall_limit is not None else 4 * radius + 2 * horizon // 3 + 20
+    events: list[dict[str, Any]] = []
+    delays = safety_waits = vehicle_asides = 0
+    blocked_by: dict[Cell, Cell] = {}
+    asks: dict[int, list[int]] = {}
+    index_of = {k: i for i, k in enumerate(keys)}
+    yields = 0
+    stuck = [0] * n  # consecutive steps an AGV's window decided to stay
+    stalled = 0
+    t = 0
+
+    def busy() -> bool:
+        return (any(finish[i] < 0 or hold[i] > 0 for i in range(n))
+                or any(obs_ptr[j] < len(o) for j, o in enumerate(obstacles)))
+
+    while t < limit and busy():
+        # 1. manned vehicles (they see the AGVs' cells now and wait for them)
+        occupied = set(pos) | set(parked)
+        veh_blocked, blocked_by = blocked_by, {}
+        veh_now_list = [None if obs_ptr[j] >= len(o) or o[obs_ptr[j]] is None
+                        else tuple(o[obs_ptr[j]]) for j, o in enumerate(obstacles)]
+        _, veh_next, veh_moves = _move_vehicles(obstacles, obs_ptr, occupied, obs_tracks,
+                                                blocked_by)
+        view: dict[str, Cell | None] = dict(zip(keys, pos, strict=True))
+        view.update({f"parked:{k}": c for k, c in enumerate(parked)})
+        view.update({f"mv:{j}": c for j, c in enumerate(veh_now_list)})
+        # 2. every AGV's window decides, in the fixed priority order
+        want: list[Cell] = list(pos)
+        requests, asks = asks, {}
+        new_route: list[list[Cell]] = [list(r) for r in route]
+        planned_wait = [False] * n
+        progress = False
+        for i in range(n):
+            w = windows[i]
+            others = {k: c for k, c in view.items() if k != keys[i]}
+            if hold[i] > 0:  # service at a goal
+                w.sense(t, pos[i], others)
+                progress = True
+                continue
+            at_rest = finish[i] >= 0 and pos[i] == leg_goal(i)
+            if not at_rest and delay_prob > 0 and rng.random() < delay_prob:
+                w.sense(t, pos[i], others)  # stalls for a step (route unchanged)
+                delays += 1
+                progress = True
+                continue
+            w.goal = leg_goal(i)
+            dec = w.decide(t, pos[i], route[i], others)
+            nxt = dec.next_cell
+            if nxt != pos[i] and not grid.move_legal(pos[i], nxt):  # pragma: no cover
+                raise RuntimeError(f"illegal move {pos[i]} -> {nxt} at t={t} ({dec.label})")
+            for ev in dec.events:
+                events.append({**ev, "agv": agents[i].spec.id})
+            r = list(dec.route) if dec.route else [nxt]
+            if r[0] != nxt:
+                r = [nxt] + r
+            if nxt == pos[i] and pos[i] in veh_blocked:
+                # a manned vehicle waits for this AGV: step out of its way (SPEC 7.3 last resort)
+                taken = occupied | veh_next | {c for c in veh_now_list if c is not None}
+                c = _aside_cell(grid, pos[i], veh_blocked[pos[i]], taken, r)
+                if c is not None:
+                    nxt, r = c, [c] + r
+                    vehicle_asides += 1
+                    events.append({"t": t, "kind": "step_aside", "agv": agents[i].spec.id,
+                                   "detail": {"reason": "manned vehicle waiting",
+                                              "vehicle": list(veh_blocked[pos[i]]),
+                                              "to": list(c)}})
+            asker = min(requests.get(i, []), default=None)
+            if asker is not None and hold[i] == 0 and (at_rest or asker < i):
+                # [R] yield: a blocked AGV of higher priority (or any, if this one is parked
+                # at its goal) asked it to clear its route (its re-plan found no way past)
+                y = _yield_route(grid, pos[i], set(route[asker]) | {pos[asker]},
+                                 set(view.values()) - {pos[i], None}, leg_goal(i), radius)
+                if y is not None:
+                    nxt, r = y[1], y[1:]
+                    yields += 1
+                    events.append({"t": t, "kind": "step_aside", "agv": agents[i].spec.id,
+                                   "detail": {"reason": "yield",
+                                              "to": list(y[1]),
+                                              "for": agents[asker].spec.id}})
+            want[i] = nxt
+            new_route[i] = r
+            stuck[i] = stuck[i] + 1 if nxt == pos[i] and dec.events else 0
+            blocker = next((ev["detail"].get("obstacle") for ev in dec.events
+                            if ev["detail"].get("global_replan") == "no path"
+                            or (stuck[i] >= 2 and ev["detail"].get("class") == "stationary")),
+                           None)
+            if blocker in index_of:
+                asks.setdefault(index_of[blocker], []).append(i)
+            planned_wait[i] = dec.label == "continue" and nxt == pos[i] and len(route[i]) > 1
+        # 3. the safety check: commit the moves so that none can collide
+        veh_cells = {c for c in veh_now_list if c is not None}
+        committed = _safety_commit(pos, want, set(parked) | veh_next, veh_moves, veh_cells,
+                                   margin)
+        for i in range(n):
+            if not committed[i]:
+                safety_waits += 1
+                events.append({"t": t, "kind": "wait", "agv": agents[i].spec.id,
+                               "detail": {"reason": "safety check",
+                                          "move": [list(pos[i]), list(want[i])]}})
+                new_route[i] = [pos[i]] + new_route[i]
+                want[i] = pos[i]
+        # 4. apply
+        for i in range(n):
+            if want[i] != pos[i] or planned_wait[i]:
+                progress = True
+            pos[i] = want[i]
+            route[i] = new_route[i]
+            paths[i].append(pos[i])
+            if hold[i] > 0:
+                hold[i] -= 1
+                if hold[i] == 0:
+                    leg[i] += 1
+                    route[i] = list(legs[i][leg[i]])
+                continue
+            last = leg[i] == len(legs[i]) - 1
+            if arrived(i):
+                if not last:
+                    arrivals[i].append(t + 1)
+                    if services[i][leg[i]] > 0:
+                        hold[i] = services[i][leg[i]]
+                    else:
+                        leg[i] += 1
+                        route[i] = list(legs[i][leg[i]])
+                elif finish[i] < 0:
+                    finish[i] = t + 1
+            elif last and finish[i] >= 0 and pos[i] != leg_goal(i):
+                finish[i] = -1  # stepped off its parking cell; it returns
+        if veh_moves:
+            progress = True
+        stalled = 0 if progress else stalled + 1
+        t += 1
+        if stalled > stall_max:
+            break
+    for i in range(n):
+        if len(paths[i]) < t + 1:  # pragma: no cover - every AGV appends once per step
+            paths[i] += [pos[i]] * (t + 1 - len(paths[i]))
+    done = [finish[i] >= 0 for i in range(n)]
+    planned_soc = sum(a.cost for a in agents)
+    exec_soc = sum(f for f in finish if f >= 0)
+    all_tracks: list[Sequence[Cell | None]] = [*paths, *obs_tracks]
+    all_tracks += [[c] * len(paths[0]) if paths else [c] for c in parked]
+    counts = {k: sum(1 for e in events if e["kind"] == k) for k in EVENT_KINDS}
+    planned_ms = max((a.cost for a in agents), default=0)
+    m = {
+        "completed": int(sum(done)),
+        "n_agents": n,
+        "collisions": count_collisions(all_tracks),
+        "steps": t,
+        "makespan": max(finish, default=0),
+        "sum_of_costs": exec_soc,
+        "planned_makespan": planned_ms,
+        "planned_sum_of_costs": planned_soc,
+        "delay_cost": exec_soc - planned_soc if all(done) else None,
+        "makespan_delay": max(finish, default=0) - planned_ms if all(done) else None,
+        "injected_delays": delays,
+        "events": counts,
+        "safety_waits": safety_waits,
+        "vehicle_step_asides": vehicle_asides,
+        "yields": yields,
+        "delay_prob": delay_prob,
+        "deadlock": not all(done),
+        "unfinished": [agents[i].spec.id for i in range(n) if not done[i]],
+        "local": "window",
+        "executed_moves": sum(sum(1 for a, b in zip(p, p[1:], strict=False) if a != b)
+                              for p in paths),
+        "planned_moves": sum(a.moves for a in agents),
+    }
+    return Execution(paths, obs_tracks, m, events, [arrivals[i] + [finish[i]] for i in range(n)])
+
+
+def _safety_commit(pos: list[Cell], want: list[Cell], fixed: set[Cell],
+                   fixed_moves: list[tuple[Cell, Cell]], veh_cells: set[Cell],
+                   margin: int) -> list[bool]:
+    """The final safety check of one step: which wanted moves may be committed.
+
+    Waits are committed first. A move may then enter a cell that is free now, or (margin 0:
+    following) one whose occupant has committed to leave it, not towards the mover (no swap);
+    never a cell committed for the next step (``fixed``: parked AGVs, vehicles' next cells) or
+    a vehicle's cell, never crossing a committed diagonal. Movers that form a rotation of >= 3
+    are committed together (margin 0). Every uncommitted AGV waits, which cannot collide: no
+    move enters a cell whose occupant has not committed to leave it.
+    """
+    n = len(pos)
+    committed = [want[i] == pos[i] for i in range(n)]
+    after = {pos[i] for i in range(n) if committed[i]} | fixed
+    moves = list(fixed_moves)
+    occupant = {pos[i]: i for i in range(n)}
+
+    def can_enter(i: int, cycle: bool = False) -> bool:
+        a, c = pos[i], want[i]
+        if c in after or c in veh_cells:
+            return False
+        if any(_crosses(a, c, u, v) or (u, v) == (c, a) for u, v in moves):
+            return False
+        j = occupant.get(c)
+        if j is None or cycle:
+            return True
+        return margin == 0 and committed[j] and want[j] != c and want[j] != a
+
+    def commit(i: int) -> None:
+        committed[i] = True
+        after.add(want[i])
+        moves.append((pos[i], want[i]))
+
+    changed = True
+    while changed:
+        changed = False
+        for i in range(n):
+            if not committed[i] and can_enter(i):
+                commit(i)
+                changed = True
+        if changed or margin > 0:
+            continue
+        for cyc in _rotations(pos, want, committed, occupant):
+            if all(can_enter(i, cycle=True) for i in cyc) and not any(
+                    _crosses(pos[a], want[a], pos[b], want[b]) for a in cyc for b in cyc if a < b):
+                for i in cyc:
+                    commit(i)
+                changed = True
+                break
+    return committed
+
+
+def _rotations(pos, want, committed, occupant) -> list[list[int]]:
+    """Cycles of >= 3 uncommitted AGVs, each wanting the next one's cell."""
+    out = []
+    used: set[int] = set()
+    for s in range(len(pos)):
+        if committed[s] or s in used:
+            continue
+        cyc, seen = [s], {s}
+        j = occupant.get(want[s])
+        while j is not None and not committed[j] and j not in seen and want[j] != pos[j]:
+            cyc.append(j)
+            seen.add(j)
+            j = occupant.get(want[j])
+        if j == s and len(cyc) >= 3:
+            out.append(cyc)
+            used |= seen
+    return out
+
+
+def execute_schedule(
+    result: FleetResult,
+    *,
+    delay_prob: float = 0.0,
+    seed: int = 0,
+    obstacles: Sequence[Sequence[Cell | None]] = (),
+    margin: int = 0,
+    max_steps: int | None = None,
+    local: str = "order",
+    radius: int = 3,
+    replan: str = "astar",
+    stall_limit: int | None = None,
+) -> Execution:
+    """Run ``result``'s schedule with random delays and manned vehicles (issue 5, point 5).
+
+    Parameters
+    ----------
+    delay_prob : float
+        Probability that an AGV is held for one step (a random delay), per AGV and step.
+    obstacles : list of timed paths
+        Manned vehicles; each follows its path (``None`` = not on the map yet), waits while an
+        AGV or another vehicle blocks its next cell, and disappears after its last cell.
+    margin : int
+        The schedule's safety margin; >= 1 forbids following during execution too.
+    local : {"order", "window"}
+        ``"order"``: keep the schedule's order of cell visits (module docstring).
+        ``"window"``: every AGV runs its scroll window against the others (SPEC 7, 8.3), see
+        :func:`_execute_window`.
+    radius : int
+        Window radius R (``local="window"``).
+    replan : str
+        Global re-planner of the window: ``"astar"`` (SPEC 7.3's option for speed) or a
+        registered planner name.
+    stall_limit : int, optional
+        Steps without any progress after which the run stops and the unfinished AGVs are
+        reported as deadlocked (``local="window"``).
+    """
+    if not 0.0 <= delay_prob < 1.0:
+        raise InputError(f"--delay-prob must be in [0, 1), got {delay_prob}")
+    if local == "order":
+        return _execute_order(result, delay_prob=delay_prob, seed=seed, obstacles=obstacles,
+                              margin=margin, max_steps=max_steps)
+    if local != "window":
+        raise InputError(f"--local must be 'window' or 'order', got {local!r}")
+    if radius < 1:
+        raise InputError(f"window radius must be >= 1, got {radius}")
+    if replan != "astar":
+        from agvplan.planners.base import get_planner
+
+        try:
+            get_planner(replan)
+        except Exception as exc:
+            raise InputError(f"unknown re-planner {replan!r}") from exc
+    return _execute_window(result, delay_prob=delay_prob, seed=seed, obstacles=obstacles,
+                           margin=margin, max_steps=max_steps, radius=radius, replan=replan,
+                           stall_limit=stall_limit)
