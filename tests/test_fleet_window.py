@@ -256,7 +256,7 @@ def test_cli_execute_window(tmp_path, capsys):
     ex = json.loads(out.read_text())["metrics"]["execution"]
     assert ex["local"] == "window" and ex["collisions"] == 0 and ex["completed"] == 15
     assert set(ex["events"]) == set(KINDS)
-    assert "execution (window)" in text and "window events" in text
+    assert "execution: window mode" in text and "window events" in text
     code, _, err = run([*base, "--execute", "--local", "pso"], capsys)
     assert code == 2 and err.startswith("agvplan: error:") and "--local" in err
     assert err.count("\n") == 1

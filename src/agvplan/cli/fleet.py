@@ -68,7 +68,7 @@ def _summary(d: dict, title: str) -> None:
     ex = m.get("execution")
     if ex:
         typer.echo(
-            f"execution ({ex.get('local', 'order')}): {ex['completed']}/{ex['n_agents']} arrived, "
+            f"execution: {ex.get('local', 'order')} mode, {ex['completed']}/{ex['n_agents']} arrived, "
             f"collisions {ex['collisions']}, makespan {ex['makespan']} (planned "
             f"{ex['planned_makespan']}), delay cost {ex['delay_cost']} steps, "
             f"{ex['injected_delays']} injected delays"
