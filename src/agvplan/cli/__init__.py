@@ -74,4 +74,6 @@ def main(argv: list[str] | None = None) -> None:
         if "Exit" in kinds:
             raise SystemExit(getattr(exc, "exit_code", 0)) from None
         raise
+    if rv == 130:  # typer turns KeyboardInterrupt into a silent 130
+        print("agvplan: interrupted", file=sys.stderr)
     raise SystemExit(rv if isinstance(rv, int) else 0)

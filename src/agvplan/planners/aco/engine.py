@@ -556,6 +556,8 @@ def run_colony(
         with nb.objmode(t_start="float64"):
             t_start = _now()
     iters_done = 0
+    t_last = t_start
+    per_ant_clock = time_limit > 0  # until the first iteration has shown its cost
 
     for it in range(T):
         alpha = alpha_s[it]
@@ -578,7 +580,8 @@ def run_colony(
         out_of_time = False
         ran = 0
         for _ant in range(K):
-            if time_limit > 0 and it > 0:
+            # the clock costs microseconds: read it between ants only when iterations are slow
+            if per_ant_clock:
                 with nb.objmode(now_ant="float64"):
                     now_ant = _now()
                 if now_ant - t_start > time_limit:
@@ -840,6 +843,8 @@ def run_colony(
                 now = _now()
             if now - t_start > time_limit:
                 break
+            per_ant_clock = now - t_last > 1e-3
+            t_last = now
 
     return best_path[:best_n].copy(), best_len, hist[:, :iters_done].copy(), ant_steps
 
