@@ -271,3 +271,15 @@ def test_scen_50_agents_window():
     ex = execute_schedule(r, delay_prob=0.2, seed=1, local="window")
     m = check_execution(inst.grid.blocked, 4, r, ex)
     assert m["completed"] == 50 and m["delay_cost"] > 0
+
+
+def test_terminal_demo_runs_the_windows(tmp_path):
+    from agvplan.cli.terminal_demo import run_terminal_demo
+
+    d = run_terminal_demo(tmp_path / "demo", gif=False)
+    e = d["execution"]
+    assert e["local"] == "window" and e["completed"] == e["n_agents"] == 5
+    ex = json.loads((tmp_path / "demo" / "execution.json").read_text())
+    assert collisions([a["path"] for a in ex["agvs"]] + ex["manned_vehicles"]) == []
+    assert ex["events"] and {ev["kind"] for ev in ex["events"]} <= set(KINDS)
+    assert "window mode" in " ".join(d["summary"])

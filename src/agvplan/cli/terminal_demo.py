@@ -54,9 +54,14 @@ def run_terminal_demo(
     planner: str = "iaca-adpa",
     planner_params: dict[str, Any] | None = None,
     gif: bool = True,
+    local: str = "window",
 ) -> dict[str, Any]:
     """Run the demo and write ``out_dir``/{terminal.map, fleet.yaml, schedule.json,
     execution.json, terminal.png, fleet.gif, report.md}.
+
+    ``local`` is the execution mode (:func:`agvplan.fleet.execute.execute_schedule`): by
+    default every AGV runs its scroll window against the other AGVs and the manned vehicles
+    (collision-free and complete on every generated terminal of ``tests/test_fleet_window.py``).
 
     Returns
     -------
@@ -79,7 +84,8 @@ def run_terminal_demo(
     result.write_json(out / "schedule.json")
     files.append("schedule.json")
     manned = manned_vehicles(layout)
-    ex = execute_schedule(result, delay_prob=delay_prob, seed=seed, obstacles=manned)
+    ex = execute_schedule(result, delay_prob=delay_prob, seed=seed, obstacles=manned,
+                          local=local)
     atomic_write_text(
         out / "execution.json",
         json.dumps(
@@ -90,6 +96,7 @@ def run_terminal_demo(
                     for a, p in zip([a for a in result.agents if a.solved], ex.paths, strict=True)
                 ],
                 "manned_vehicles": [[list(c) if c else None for c in o] for o in ex.obstacles],
+                "events": ex.events,
             }
         )
         + "\n",
@@ -118,9 +125,12 @@ def run_terminal_demo(
         f"conflicts resolved: {m['conflicts_resolved']}",
         f"execution (delay p={delay_prob}, 2 manned vehicles): {e['completed']}/{e['n_agents']} "
         f"arrived, collisions {e['collisions']}, makespan {e['makespan']} (planned "
-        f"{e['planned_makespan']}), delays cost {e['delay_cost']} steps",
+        f"{e['planned_makespan']}), delays cost {e['delay_cost']} steps ({local} mode)",
         f"files in {out}/: {', '.join(files + ['report.md'])}",
     ]
+    if "events" in e:
+        summary.insert(-1, "scroll-window decisions: "
+                       + ", ".join(f"{k} {v}" for k, v in e["events"].items()))
     report = [
         "# agvplan terminal demo",
         "",
@@ -130,6 +140,10 @@ def run_terminal_demo(
         "block to quay crane) with service times at the handover points, then returns to its",
         "depot. ITW (SPEC 8.3) plans the fleet; the schedule is then executed with random delays",
         "and two manned vehicles crossing the apron, which the AGVs see as moving obstacles.",
+        f"Execution mode: `{local}`"
+        + (" (each AGV's scroll window senses the other AGVs and the vehicles, predicts their"
+           " motion and waits, re-plans locally with PSO, bypasses or steps aside; SPEC 7)."
+           if local == "window" else " (every AGV keeps the schedule's order of cell visits)."),
         "",
         "## Summary",
         "",
