@@ -420,7 +420,7 @@ def _aside_cell(grid, pos: Cell, vehicle: Cell, taken: set[Cell], route: list[Ce
 def _yield_route(grid, start: Cell, keep_clear: set[Cell], others: set[Cell], goal: Cell,
                  radius: int) -> list[Cell] | None:
     """[R] Where a yielding AGV goes: the nearest cell off ``keep_clear`` (the asking AGV's
-    route) by a path through free cells nobody holds now, a pause of ``radius`` steps there,
+    route) by a path through free cells nobody holds now, a pause of ``2 radius`` steps there,
     then the shortest way back to its goal. ``None`` if no such cell is within ``4 radius``."""
     from collections import deque
 
@@ -446,7 +446,7 @@ def _yield_route(grid, start: Cell, keep_clear: set[Cell], others: set[Cell], go
         out.append(prev[out[-1]])
     out.reverse()
     back = astar(grid, found, goal)[0] or [found]
-    return out + [found] * radius + list(back[1:])
+    return out + [found] * (2 * radius) + list(back[1:])
 
 
 def _execute_window(
@@ -486,6 +486,7 @@ def _execute_window(
     keys = [f"agv:{a.spec.id}" for a in agents]
     legs, services = zip(*[_legs(a) for a in agents], strict=True) if agents else ((), ())
     leg = [0] * n
+    due = [a.arrivals or [len(a.path) - 1] for a in agents]  # planned arrival of each leg
     route = [list(legs[i][0]) for i in range(n)]
     pos = [route[i][0] for i in range(n)]
     hold = [0] * n
@@ -526,6 +527,7 @@ def _execute_window(
     asks: dict[int, list[int]] = {}
     index_of = {k: i for i, k in enumerate(keys)}
     yields = 0
+    met: dict[tuple[int, int], list[int]] = {}  # (AGV, parked AGV met on its route) -> times
     stuck = [0] * n  # consecutive steps an AGV's window decided to stay
     stalled = 0
     t = 0
@@ -565,6 +567,11 @@ def _execute_window(
                 progress = True
                 continue
             w.goal = leg_goal(i)
+            # the timetable: a late AGV does not make up a planned wait it is already late for
+            late = t + len(route[i]) - 1 - due[i][leg[i]]
+            while late > 0 and len(route[i]) > 2 and route[i][1] == route[i][0]:
+                route[i] = route[i][1:]
+                late -= 1
             dec = w.decide(t, pos[i], route[i], others)
             nxt = dec.next_cell
             if nxt != pos[i] and not grid.move_legal(pos[i], nxt):  # pragma: no cover
@@ -585,11 +592,11 @@ def _execute_window(
                                    "detail": {"reason": "manned vehicle waiting",
                                               "vehicle": list(veh_blocked[pos[i]]),
                                               "to": list(c)}})
-            asker = min(requests.get(i, []), default=None)
+            asker, clear = min(requests.get(i, []), default=(None, set()))
             if asker is not None and hold[i] == 0 and (at_rest or asker < i):
                 # [R] yield: a blocked AGV of higher priority (or any, if this one is parked
                 # at its goal) asked it to clear its route (its re-plan found no way past)
-                y = _yield_route(grid, pos[i], set(route[asker]) | {pos[asker]},
+                y = _yield_route(grid, pos[i], clear | set(route[asker]) | {pos[asker]},
                                  set(view.values()) - {pos[i], None}, leg_goal(i), radius)
                 if y is not None:
                     nxt, r = y[1], y[1:]
@@ -601,12 +608,19 @@ def _execute_window(
             want[i] = nxt
             new_route[i] = r
             stuck[i] = stuck[i] + 1 if nxt == pos[i] and dec.events else 0
-            blocker = next((ev["detail"].get("obstacle") for ev in dec.events
-                            if ev["detail"].get("global_replan") == "no path"
-                            or (stuck[i] >= 2 and ev["detail"].get("class") == "stationary")),
-                           None)
-            if blocker in index_of:
-                asks.setdefault(index_of[blocker], []).append(i)
+            blocker = None
+            for ev in dec.events:
+                b = index_of.get(ev["detail"].get("obstacle"))
+                if b is None:
+                    continue
+                still = ev["detail"].get("class") == "stationary"
+                if still and finish[b] >= 0:  # met an AGV parked at its goal on the route
+                    met[(i, b)] = [x for x in met.get((i, b), []) if x > t - 30] + [t]
+                if (ev["detail"].get("global_replan") == "no path" or (stuck[i] >= 2 and still)
+                        or len(met.get((i, b), [])) >= 2):
+                    blocker = b
+            if blocker is not None:
+                asks.setdefault(blocker, []).append((i, set(route[i]) | set(r)))
             planned_wait[i] = dec.label == "continue" and nxt == pos[i] and len(route[i]) > 1
         # 3. the safety check: commit the moves so that none can collide
         veh_cells = {c for c in veh_now_list if c is not None}
