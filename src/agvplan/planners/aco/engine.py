@@ -501,11 +501,13 @@ def run_colony(
     # compact adjacency: the legal directions of every cell
     deg = np.zeros(n_cells, np.int64)
     adj = np.empty((n_cells, 8), np.int64)
+    adj_j = np.empty((n_cells, 8), np.int64)
     eight = False
     for c in range(n_cells):
         for d in range(8):
             if nbr[c, d] >= 0:
                 adj[c, deg[c]] = d
+                adj_j[c, deg[c]] = nbr[c, d]
                 deg[c] += 1
                 if d & 1:
                     eight = True
@@ -611,10 +613,10 @@ def run_colony(
                 total = 0.0
                 base = i * 8
                 for k in range(deg[i]):
-                    d = adj[i, k]
-                    j = nbr[i, d]
+                    j = adj_j[i, k]
                     if visited[j] == ant_id:
                         continue
+                    d = adj[i, k]
                     if j == goal:
                         goal_dir = d
                         break
