@@ -16,9 +16,17 @@ rests on three rules, applied every step:
    neighbour out of the vehicle's way (SPEC 7.3's last resort) and returns to its route cell
    when the vehicle has passed. Other AGVs never enter a cell where an AGV stands aside.
 
-This is the project's own simple executor: the scroll-window PSO local planner of
-:mod:`agvplan.dynamic` is single-AGV and is not used here (AGVs wait rather than re-plan around
-the obstacles). The metrics report how much the delays cost against the plan.
+Two modes (``local``):
+
+* ``"order"`` (the rules above): the AGVs wait rather than re-plan; an on-time fleet runs exactly
+  the timetable, and a conflict-free schedule can neither collide nor deadlock.
+* ``"window"`` (SPEC 7 and the last bullet of SPEC 8.3): every AGV follows its timed path under
+  its own :class:`~agvplan.dynamic.window.ScrollWindow`, which senses the other AGVs and the
+  manned vehicles by their current cells only and acts as for a single AGV (side wait, PSO local
+  re-plan, block-and-bypass, global re-plan, step aside); a final safety check per step makes
+  collisions impossible, and deadlocks are detected and reported (:func:`_execute_window`).
+
+The metrics report how much the delays cost against the plan.
 """
 
 from __future__ import annotations
@@ -463,18 +471,26 @@ def _execute_window(
 ) -> Execution:
     """Scroll-window execution (``local="window"``, SPEC 7.1-7.3 and 8.3 last bullet).
 
-    Every AGV follows its timed path leg by leg (a leg ends at a goal, where the AGV is held
-    for the goal's service time) under its own :class:`~agvplan.dynamic.window.ScrollWindow`,
-    which senses the other AGVs, the parked (unplanned) AGVs and the manned vehicles inside
-    its radius by their current cells only and acts as for a single AGV (wait on side,
-    PSO local re-plan, block-and-bypass, global re-plan, step aside). The AGVs decide one after
-    the other in a fixed priority order (the schedule's order); a final safety check then
-    commits the moves: a move may enter a cell only if it is free now, or (margin 0,
-    following) its occupant has committed to leave it and not towards the mover (no swap), or
-    the movers form a rotation; it may not enter a committed cell nor cross a committed
-    diagonal. Rejected movers wait, which is always safe: nobody may enter a cell whose
-    occupant has not committed to leave it, and vehicles wait for AGVs in front of them. An
-    AGV in front of a waiting vehicle steps aside.
+    * **Timed path.** Every AGV follows its timed path leg by leg (a leg ends at a goal, where
+      the AGV is held for the goal's service time). A late AGV skips the planned waits it is
+      already late for (it leaves no cell earlier than planned while on time).
+    * **Window.** Its own :class:`~agvplan.dynamic.window.ScrollWindow` senses the other AGVs,
+      the parked (unplanned) AGVs and the manned vehicles inside its radius by their current
+      cells only (velocities from successive sightings; before ``t = 0`` everybody stood still)
+      and acts exactly as for a single AGV: side wait, PSO local re-plan, block-and-bypass,
+      global re-plan (A* by default, SPEC 7.3's option), wait or step aside.
+    * **Order and safety.** The AGVs decide one after the other in a fixed priority order (the
+      fleet's, first AGV first); a final safety check (:func:`_safety_commit`) commits the
+      moves so that no vertex, swap or crossing collision is possible; a rejected mover waits,
+      which is always safe (nobody may enter a cell whose occupant has not committed to leave
+      it, and vehicles wait for AGVs in front of them).
+    * **[R] Courtesy rules** (beyond SPEC 7, needed by fleets): an AGV in front of a waiting
+      manned vehicle steps out of its line; an AGV whose window finds no way past another AGV
+      (re-plan without a path, two blocked steps behind a stationary one, or the same parked AGV
+      met twice within 30 steps) asks it to clear the route, and the asked AGV yields if it is
+      parked at its goal or has a lower priority (:func:`_yield_route`).
+    * **Deadlock.** The run stops after ``max_steps`` or ``stall_limit`` steps without
+      progress; the AGVs not at their goals are reported in ``metrics["unfinished"]``.
     """
     from agvplan.dynamic.window import EVENT_KINDS, ScrollWindow
 
