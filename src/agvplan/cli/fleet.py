@@ -1,7 +1,11 @@
 """Fleet commands: ``agvplan fleet`` and ``agvplan terminal`` (issue 5, points 6-7).
 
 Exit codes of ``fleet``: 0 every AGV has a conflict-free schedule (and, with ``--execute``, the
-run finished without collision), 1 otherwise (failures are listed), 2 bad input.
+run finished without collision and every AGV arrived), 1 otherwise (failures are listed), 2 bad
+input. ``--execute --local order`` (the default: it never deadlocks on a conflict-free schedule
+and costs the least delay) keeps the schedule's order of cell visits; ``--local window`` lets
+every AGV avoid the others with its scroll window (collision-free by construction, but it can
+deadlock in dense fleets; such AGVs are listed).
 """
 
 from __future__ import annotations
@@ -68,9 +72,10 @@ def _summary(d: dict, title: str) -> None:
     ex = m.get("execution")
     if ex:
         typer.echo(
-            f"execution: {ex.get('local', 'order')} mode, {ex['completed']}/{ex['n_agents']} arrived, "
-            f"collisions {ex['collisions']}, makespan {ex['makespan']} (planned "
-            f"{ex['planned_makespan']}), delay cost {ex['delay_cost']} steps, "
+            f"execution: {ex.get('local', 'order')} mode, "
+            f"{ex['completed']}/{ex['n_agents']} arrived, collisions {ex['collisions']}, "
+            f"makespan {ex['makespan']} (planned {ex['planned_makespan']}), delay cost "
+            f"{ex['delay_cost']} steps, "
             f"{ex['injected_delays']} injected delays"
         )
         if "events" in ex:
