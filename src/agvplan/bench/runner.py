@@ -39,7 +39,14 @@ _SCALARS = (
 _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc mallopt parameters
 _HEAP_FIXED = False
 
-#: (kind, key, start or AGV pairs, goal or None, algorithm, params, seed)
+#: Metrics of a dynamic run copied into their own store columns (issue 4 item 4).
+_DYNAMIC = (
+    "reached", "steps", "collisions", "waits", "side_waits", "local_replans", "block_bypass",
+    "global_replans", "step_asides", "extra_length",
+)
+
+#: (kind, key, start / AGV pairs / scenario document, goal / None / scenario name, algorithm,
+#: params, seed)
 Job = tuple[str, str, Any, Any, str, dict[str, Any], int]
 
 
@@ -75,9 +82,12 @@ def execute_batch(grid: GridMap, jobs: Sequence[Job], history: bool = True) -> l
         t0 = time.perf_counter()
         error = None
         metrics = None
+        extra: dict[str, Any] = {}
         try:
             if kind == "fleet":
                 d, metrics = _fleet_run(grid, a, algorithm, params, seed)
+            elif kind == "dynamic":
+                d, metrics, extra = _dynamic_run(grid, a, b, seed, history)
             else:
                 d = make_planner(algorithm, **params).plan(grid, a, b, seed=seed).to_dict()
         except Exception as exc:  # noqa: BLE001 - recorded, the sweep goes on
@@ -93,6 +103,7 @@ def execute_batch(grid: GridMap, jobs: Sequence[Job], history: bool = True) -> l
             worker=host,
             error=error,
             finished_at=time.time(),
+            **extra,
         )
         out.append(row)
     return out
@@ -122,6 +133,45 @@ def _fleet_run(
         "path": [[list(map(int, c)) for c in p] for p in result.paths()],
     }
     return d, m
+
+
+def _dynamic_run(
+    grid: GridMap, doc: dict[str, Any], name: str, seed: int, keep: bool
+) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """One :func:`agvplan.dynamic.simulate` run of a scenario document on ``grid``.
+
+    ``status`` is ``solved`` when the AGV reached its goal (``failed`` otherwise), ``length`` the
+    executed length, ``runtime_s`` the whole simulation (global plan included), ``path`` the
+    AGV's cell at every step. The metrics of issue 4 item 4 get their own columns, the mean and
+    median decision time per step in ms; the full metrics go to ``metrics`` and, when ``keep``,
+    the ``trajectory.json`` document to ``trajectory``.
+    """
+    import statistics
+
+    from agvplan.dynamic.scenario import Scenario, ScenarioSpec
+
+    scenario = Scenario(ScenarioSpec.model_validate(doc), grid, name, name)
+    t0 = time.perf_counter()
+    res = scenario.run(seed=seed)
+    runtime = time.perf_counter() - t0
+    m = res.metrics
+    d = {
+        "status": "solved" if res.reached else "failed",
+        "length": m.get("executed_length"),
+        "runtime_s": runtime,
+        "path": [[int(x), int(y)] for x, y in res.agv],
+    }
+    dts = [v for vs in res.decision_s.values() for v in vs]
+    extra: dict[str, Any] = {k: m.get(k) for k in _DYNAMIC}
+    extra.update(
+        reached=bool(res.reached),
+        steps=res.steps,
+        collisions=res.collisions,
+        decision_ms_mean=1e3 * statistics.fmean(dts) if dts else None,
+        decision_ms_median=1e3 * statistics.median(dts) if dts else None,
+        trajectory=res.to_dict() if keep else None,
+    )
+    return d, m, extra
 
 
 def _restore_heap_allocation(threshold: int = 16 << 20) -> bool:
@@ -201,6 +251,7 @@ def _static_row(exp: Experiment, run: RunSpec) -> dict[str, Any]:
         "connectivity": g.connectivity,
         "corner_cutting": g.corner_cutting,
         "scen": run.source,
+        "family": run.family,
         "start": list(run.start),
         "goal": list(run.goal),
         "bucket": run.bucket,
@@ -230,6 +281,8 @@ def _batches(
 def _job(r: RunSpec) -> Job:
     if r.kind == "fleet":
         return ("fleet", r.key, r.agents, None, r.algorithm, r.params, r.seed)
+    if r.kind == "dynamic":
+        return ("dynamic", r.key, r.scenario, r.source, r.algorithm, r.params, r.seed)
     return ("plan", r.key, r.start, r.goal, r.algorithm, r.params, r.seed)
 
 

@@ -42,11 +42,31 @@ A fleet sweep (``kind: fleet``; the first ``agents`` rows of each MAPF scen)::
       - {name: itw, params: {planner: iaca-adpa+, planner_params: {ants: 20}}}
     seeds: 3
 
+A moving-obstacle sweep (``kind: dynamic``; :func:`agvplan.dynamic.simulate` per run, see
+``benchmarks/specs/dynamic.yaml``)::
+
+    kind: dynamic
+    scenarios:
+      - scenarios/*.yaml                    # scenario files (issue 4), relative to this spec
+      - generate: {kind: head-on, count: 25, seed: 0, map: builtin:classic}
+      - generate: {kind: random, count: 25, seed: 1, map: maps/warehouse.map, radius: 3}
+    algorithms:                             # optional: override each scenario's global planner
+      - {name: iaca-adpa, params: {ants: 10, iterations: 10}}
+      - {name: astar}
+    seeds: 3                                # the run seed (PSO, re-planning) of each simulation
+
+Without ``algorithms`` every scenario runs with its own ``planner:``. The scenario's planner
+seed (which fixes its global path P, and for generated scenarios the obstacles' timing) is kept;
+``seeds`` set the simulation's run seed. ``connectivity``/``corner_cutting`` apply to the maps
+of ``generate`` entries (scenario files carry their own).
+
 Run key
 -------
 ``sha256`` of the canonical JSON of (map content hash, start, goal, algorithm, the parameters as
 written in the spec after type coercion, seed), first 32 hex digits. The map content hash covers
-the occupancy and the move model, so a renamed or moved map keeps its keys.
+the occupancy and the move model, so a renamed or moved map keeps its keys. A dynamic run's key
+hashes the scenario's content instead of start/goal (:func:`dynamic_key`: AGV, obstacles, window,
+PSO, planner after the override, max steps; not its name, description or map reference).
 """
 
 from __future__ import annotations
@@ -76,12 +96,14 @@ from agvplan.planners.base import get_planner
 
 __all__ = [
     "AlgorithmSpec",
+    "GenerateSpec",
     "FleetSpec",
     "Experiment",
     "MapInfo",
     "PairSource",
     "RunSpec",
     "SpecModel",
+    "dynamic_key",
     "expand_spec",
     "fleet_key",
     "load_spec",
@@ -166,24 +188,51 @@ class FleetSpec(_Strict):
     agents: list[int] = Field(min_length=1)
 
 
+class GenerateSpec(_Strict):
+    """Scenarios built by :func:`agvplan.dynamic.generate.generate_scenarios` (SPEC 7.5)."""
+
+    kind: Literal["head-on", "side", "unreachable", "random"]
+    count: int = Field(ge=1, le=10_000)
+    seed: int = Field(default=0, ge=0)
+    map: str = "builtin:classic"
+    radius: int = Field(default=3, ge=1, le=50)
+
+
+class ScenarioSource(_Strict):
+    """One ``scenarios:`` entry given as a mapping: ``path`` (file or glob) or ``generate``."""
+
+    path: str | None = None
+    generate: GenerateSpec | None = None
+
+    @model_validator(mode="after")
+    def _one_kind(self) -> ScenarioSource:
+        if (self.path is None) == (self.generate is None):
+            raise ValueError("give exactly one of path or generate")
+        return self
+
+
 class SpecModel(_Strict):
     """The top level of a spec file (see the module docstring and ``benchmarks/specs/``).
 
     ``kind: plan`` (default) sweeps single-AGV planners over ``maps`` x ``pairs``;
     ``kind: fleet`` sweeps :func:`agvplan.fleet.plan_fleet` methods (``itw``, ``sipp``,
     ``independent``, given as ``algorithms`` with ``plan_fleet`` keyword ``params``) over
-    ``fleets``.
+    ``fleets``; ``kind: dynamic`` simulates moving-obstacle ``scenarios`` (files or generated),
+    optionally with the global planners of ``algorithms``.
     """
 
     name: str = "experiment"
     description: str = ""
-    kind: Literal["plan", "fleet"] = "plan"
+    kind: Literal["plan", "fleet", "dynamic"] = "plan"
     maps: list[str | MapSpec] = Field(default_factory=list)
     fleets: list[FleetSpec] = Field(default_factory=list)
+    #: ``kind: dynamic``: scenario paths/globs (strings) or ``{path: ...}`` / ``{generate: ...}``
+    #: mappings (validated entry by entry, so an error names the entry).
+    scenarios: list[Any] = Field(default_factory=list)
     pairs: list[PairSource] = Field(default_factory=list)
     connectivity: Literal[4, 8] = 8
     corner_cutting: bool = False
-    algorithms: list[AlgorithmSpec] = Field(min_length=1)
+    algorithms: list[AlgorithmSpec] | None = Field(default=None, min_length=1)
     seeds: int | list[int] = 1
     time_limit: float | None = Field(default=None, gt=0)
     batch_size: int | None = Field(default=None, ge=1, le=1000)
@@ -206,7 +255,10 @@ class RunSpec:
     """One run: everything that determines its result, plus descriptive extras.
 
     For ``kind == "fleet"`` runs ``start``/``goal`` are the first AGV's and ``agents`` holds
-    every AGV's ``(start, goal)``; ``algorithm`` is the ``plan_fleet`` method.
+    every AGV's ``(start, goal)``; ``algorithm`` is the ``plan_fleet`` method. For
+    ``kind == "dynamic"`` runs ``scenario`` is the scenario document with the planner override
+    applied, ``source`` its name and ``family`` its group in the report (the name without a
+    trailing ``-NNN``, e.g. ``head-on``).
     """
 
     key: str
@@ -222,6 +274,8 @@ class RunSpec:
     kind: str = "plan"
     agents: tuple[tuple[tuple[int, int], tuple[int, int]], ...] | None = None
     source: str | None = None
+    scenario: dict[str, Any] | None = field(default=None, repr=False)
+    family: str | None = None
 
 
 @dataclass
@@ -244,6 +298,8 @@ class Experiment:
         for r in self.runs:
             if r.kind == "fleet":
                 names += ["astar", str(r.params.get("planner", "iaca-adpa"))]
+            elif r.kind == "dynamic":
+                names += [r.algorithm, "pso"]
             else:
                 names.append(r.algorithm)
         return list(dict.fromkeys(names))
@@ -271,6 +327,23 @@ def fleet_key(
         "map": map_digest,
         "agents": [[int(s[0]), int(s[1]), int(g[0]), int(g[1])] for s, g in agents],
         "algorithm": method,
+        "params": params,
+        "seed": int(seed),
+    }
+    return hashlib.sha256(_canonical(payload).encode()).hexdigest()[:32]
+
+
+def dynamic_key(
+    map_digest: str, content: dict[str, Any], algorithm: str, params: dict[str, Any], seed: int
+) -> str:
+    """Stable key of one dynamic run: the map hash, the scenario ``content`` (its document
+    without name, description and map reference, planner override applied), planner, params
+    and run seed."""
+    payload = {
+        "kind": "dynamic",
+        "map": map_digest,
+        "scenario": content,
+        "algorithm": algorithm,
         "params": params,
         "seed": int(seed),
     }
@@ -475,6 +548,12 @@ def expand_spec(raw: dict[str, Any], base: Path, source: str = "<spec>") -> Expe
     if len(set(seeds)) != len(seeds):
         raise fail("seeds", "duplicate seeds")
 
+    if spec.kind == "dynamic":
+        return _expand_dynamic(spec, seeds, base, source, label, fail)
+    if spec.scenarios:
+        raise fail("scenarios", "only for kind: dynamic")
+    if spec.algorithms is None:
+        raise fail("algorithms", "Field required")
     if spec.kind == "fleet":
         return _expand_fleet(spec, seeds, base, source, label, fail)
     if not spec.maps:
@@ -483,36 +562,7 @@ def expand_spec(raw: dict[str, Any], base: Path, source: str = "<spec>") -> Expe
         raise fail("fleets", "only for kind: fleet")
 
     # algorithms: planner exists, every grid point instantiates
-    algo_runs: list[tuple[str, str, dict[str, Any]]] = []
-    for i, alg in enumerate(spec.algorithms):
-        where = f"algorithms[{i}]"
-        try:
-            cls = get_planner(alg.name)
-        except InputError as exc:
-            raise fail(f"{where}.name", exc) from None
-        for gname, values in alg.grid.items():
-            if not values:
-                raise fail(f"{where}.grid.{gname}", "empty list of values")
-            if gname in alg.params:
-                raise fail(f"{where}.grid.{gname}", "also given in params")
-        names = list(alg.grid)
-        limit = alg.time_limit if alg.time_limit is not None else spec.time_limit
-        takes_limit = "time_limit" in cls.Params.model_fields
-        for combo in itertools.product(*(alg.grid[n] for n in names)):
-            given = {**alg.params, **dict(zip(names, combo, strict=True))}
-            if takes_limit and limit is not None and "time_limit" not in given:
-                given["time_limit"] = float(limit)
-            try:
-                planner = cls(**given)
-            except InputError as exc:
-                field_ = "grid" if any(n in str(exc) for n in names) else "params"
-                raise fail(f"{where}.{field_}", exc) from None
-            dumped = planner.params.model_dump(mode="json")
-            params = {k: dumped[k] for k in sorted(given)}
-            tag = alg.label or alg.name
-            if names:
-                tag += "[" + ",".join(f"{n}={v}" for n, v in zip(names, combo, strict=True)) + "]"
-            algo_runs.append((alg.name, tag, params))
+    algo_runs = _planner_configs(spec.algorithms, spec.time_limit, fail)
 
     # maps and their pairs
     maps: list[MapInfo] = []
@@ -564,6 +614,43 @@ def expand_spec(raw: dict[str, Any], base: Path, source: str = "<spec>") -> Expe
                     seen.add(key)
                     runs.append(RunSpec(key, mi, start, goal, name, tag, params, seed, bucket, opt))
     return _experiment(spec, source, maps, runs)
+
+
+def _planner_configs(
+    algorithms: list[AlgorithmSpec], time_limit: float | None, fail: Any
+) -> list[tuple[str, str, dict[str, Any]]]:
+    """(planner name, label, coerced params) of every grid point; each one instantiates."""
+    algo_runs: list[tuple[str, str, dict[str, Any]]] = []
+    for i, alg in enumerate(algorithms):
+        where = f"algorithms[{i}]"
+        try:
+            cls = get_planner(alg.name)
+        except InputError as exc:
+            raise fail(f"{where}.name", exc) from None
+        for gname, values in alg.grid.items():
+            if not values:
+                raise fail(f"{where}.grid.{gname}", "empty list of values")
+            if gname in alg.params:
+                raise fail(f"{where}.grid.{gname}", "also given in params")
+        names = list(alg.grid)
+        limit = alg.time_limit if alg.time_limit is not None else time_limit
+        takes_limit = "time_limit" in cls.Params.model_fields
+        for combo in itertools.product(*(alg.grid[n] for n in names)):
+            given = {**alg.params, **dict(zip(names, combo, strict=True))}
+            if takes_limit and limit is not None and "time_limit" not in given:
+                given["time_limit"] = float(limit)
+            try:
+                planner = cls(**given)
+            except InputError as exc:
+                field_ = "grid" if any(n in str(exc) for n in names) else "params"
+                raise fail(f"{where}.{field_}", exc) from None
+            dumped = planner.params.model_dump(mode="json")
+            params = {k: dumped[k] for k in sorted(given)}
+            tag = alg.label or alg.name
+            if names:
+                tag += "[" + ",".join(f"{n}={v}" for n, v in zip(names, combo, strict=True)) + "]"
+            algo_runs.append((alg.name, tag, params))
+    return algo_runs
 
 
 def _experiment(spec: SpecModel, source: str, maps: list[MapInfo], runs: list[RunSpec]) -> Experiment:
@@ -754,3 +841,131 @@ def _pairs(
         except InputError as exc:
             raise fail(where, f"map {grid.name}: {exc}") from None
     return out
+
+
+def _family(name: str) -> str:
+    """Report group of a scenario: its name without a trailing ``-NNN`` (``head-on-003``)."""
+    return re.sub(r"[-_]\d+$", "", name) or name
+
+
+def _dynamic_sources(
+    spec: SpecModel, base: Path, label: str, fail: Any
+) -> list[tuple[Any, str]]:
+    """Every scenario of the ``scenarios:`` entries, validated: ``(Scenario, map source)``."""
+    from agvplan.dynamic.generate import generate_scenarios
+    from agvplan.dynamic.scenario import load_scenario, parse_scenario
+
+    out: list[tuple[Any, str]] = []
+    for i, entry in enumerate(spec.scenarios):
+        where = f"scenarios[{i}]"
+        if isinstance(entry, str):
+            entry = {"path": entry}
+        if not isinstance(entry, dict):
+            raise fail(where, "expected a path/glob or a mapping with path: or generate:")
+        try:
+            src = ScenarioSource.model_validate(entry)
+        except ValidationError as exc:
+            err = exc.errors()[0]
+            msg = "unknown field" if err.get("type") == "extra_forbidden" else err.get("msg", "")
+            loc = _loc(tuple(err.get("loc", ())))
+            raise fail(f"{where}.{loc}" if loc != "spec" else where,
+                       msg.removeprefix("Value error, ")) from None
+        if src.path is not None:
+            try:
+                files = _resolve_paths(src.path, base, where)
+            except InputError as exc:
+                raise InputError(f"{label}: {exc}") from None
+            for f in files:
+                try:
+                    sc = load_scenario(f)
+                except InputError as exc:
+                    raise fail(where, exc) from None
+                if sc.spec.map is not None:
+                    msrc = str((f.parent / sc.spec.map).resolve())
+                elif sc.spec.builtin is not None:
+                    msrc = f"builtin:{sc.spec.builtin}"
+                else:
+                    msrc = str(f)  # an inline grid:
+                out.append((sc, msrc))
+            continue
+        gen = src.generate
+        assert gen is not None
+        gwhere = f"{where}.generate"
+        moves = {"connectivity": spec.connectivity, "corner_cutting": spec.corner_cutting}
+        if gen.map.startswith("builtin:"):
+            name = gen.map.removeprefix("builtin:")
+            try:
+                grid = builtin_map(name, **moves)
+            except InputError as exc:
+                raise fail(f"{gwhere}.map", exc) from None
+            map_ref: dict[str, Any] = {"builtin": name}
+            msrc = gen.map
+        else:
+            try:
+                mfile = _resolve_paths(gen.map, base, f"{gwhere}.map")[0]
+            except InputError as exc:
+                raise InputError(f"{label}: {exc}") from None
+            try:
+                grid = load_map(mfile, **moves)
+            except InputError as exc:
+                raise fail(f"{gwhere}.map", exc) from None
+            map_ref = {"map": str(mfile)}
+            msrc = str(mfile)
+        try:
+            docs = generate_scenarios(gen.kind, grid, gen.count, map_ref=map_ref, seed=gen.seed,
+                                      radius=gen.radius)
+            for doc in docs:
+                sc = parse_scenario(doc, doc["name"], default_name=doc["name"])
+                sc.grid = grid  # the same map object (a path reference would be re-read)
+                out.append((sc, msrc))
+        except InputError as exc:
+            raise fail(gwhere, exc) from None
+    return out
+
+
+def _expand_dynamic(
+    spec: SpecModel, seeds: list[int], base: Path, source: str, label: str, fail: Any
+) -> Experiment:
+    """Expand a ``kind: dynamic`` spec: (scenario x planner config x seed)."""
+    if not spec.scenarios:
+        raise fail("scenarios", "a dynamic spec needs at least one entry")
+    for name in ("maps", "pairs", "fleets"):
+        if getattr(spec, name):
+            raise fail(name, "not used by kind: dynamic (give scenarios)")
+    configs: list[tuple[str, str, dict[str, Any]] | None] = [None]
+    if spec.algorithms is not None:
+        configs = list(_planner_configs(spec.algorithms, spec.time_limit, fail))
+    scenarios = _dynamic_sources(spec, base, label, fail)
+    maps: list[MapInfo] = []
+    map_index: dict[str, int] = {}
+    runs: list[RunSpec] = []
+    seen: set[str] = set()
+    for sc, msrc in scenarios:
+        digest = map_hash(sc.grid)
+        if digest not in map_index:
+            map_index[digest] = len(maps)
+            maps.append(MapInfo(sc.grid.name, msrc, digest, sc.grid))
+        mi = map_index[digest]
+        doc = sc.spec.model_dump(mode="json")
+        for cfg in configs:
+            planner = dict(doc["planner"])
+            if cfg is None:
+                algorithm = planner["algorithm"]
+                tag = algorithm
+                params = dict(sorted((planner.get("params") or {}).items()))
+            else:
+                algorithm, tag, params = cfg
+                planner.update(algorithm=algorithm, params=params)
+            full = {**doc, "planner": planner}
+            content = {k: v for k, v in full.items()
+                       if k not in ("name", "description", "map", "builtin", "grid")}
+            for seed in seeds:
+                key = dynamic_key(digest, content, algorithm, params, seed)
+                if key in seen:
+                    continue
+                seen.add(key)
+                runs.append(RunSpec(
+                    key, mi, tuple(sc.start), tuple(sc.goal), algorithm, tag, params, seed,
+                    kind="dynamic", source=sc.name, scenario=full, family=_family(sc.name),
+                ))
+    return _experiment(spec, source, maps, runs)

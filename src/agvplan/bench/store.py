@@ -76,16 +76,34 @@ COLUMNS: tuple[tuple[str, str], ...] = (
     ("worker", "TEXT"),
     ("error", "TEXT"),
     ("finished_at", "REAL"),
+    # kind: dynamic (moving obstacles, issue 4 item 4); NULL for other kinds
+    ("family", "TEXT"),
+    ("reached", "INTEGER"),
+    ("steps", "INTEGER"),
+    ("collisions", "INTEGER"),
+    ("waits", "INTEGER"),
+    ("side_waits", "INTEGER"),
+    ("local_replans", "INTEGER"),
+    ("block_bypass", "INTEGER"),
+    ("global_replans", "INTEGER"),
+    ("step_asides", "INTEGER"),
+    ("extra_length", "REAL"),
+    ("decision_ms_mean", "REAL"),
+    ("decision_ms_median", "REAL"),
+    ("trajectory", "TEXT"),
 )
 _NAMES = tuple(c for c, _ in COLUMNS)
 
 #: Columns of ``results.csv`` / ``results.parquet``: the key, the plan JSON's scalar keys, and
-#: the run's identity as strings.
+#: the run's identity as strings; then the moving-obstacle metrics (empty for other kinds).
 EXPORT_COLUMNS = (
     "key", "status", "length", "optimal_length", "gap", "turns", "turning_angle", "iterations",
     "best_iteration", "stable_iteration", "runtime_s", "ant_steps", "algorithm", "label", "params",
     "map", "map_width", "map_height", "start", "goal", "seed", "bucket", "scen_optimal",
     "kind", "agents", "scen", "wall_s", "worker", "error",
+    "family", "reached", "steps", "collisions", "waits", "side_waits", "local_replans",
+    "block_bypass", "global_replans", "step_asides", "extra_length", "decision_ms_mean",
+    "decision_ms_median",
 )
 
 
