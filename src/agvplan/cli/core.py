@@ -11,7 +11,6 @@ import json
 import math
 import os
 import re
-import tempfile
 import typing
 from pathlib import Path
 from typing import Annotated, Any
@@ -23,6 +22,7 @@ from typer.core import TyperCommand
 from agvplan.api import algorithms, builtin_map, builtin_maps, load_map
 from agvplan.errors import InputError
 from agvplan.grid import GridMap
+from agvplan.io.atomic import atomic_write_text as write_text_atomic
 from agvplan.planners.base import get_planner, make_planner
 from agvplan.result import PlanResult, Status
 
@@ -157,25 +157,6 @@ def _check_out_path(path: Path, option: str) -> Path:
     if not path.parent.is_dir():
         raise InputError(f"{option} {str(path)!r}: folder {str(path.parent)!r} does not exist")
     return path
-
-
-def write_text_atomic(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` atomically (temp file in the same folder, fsync, os.replace)."""
-    p = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the usual file mode
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return p
 
 
 def _resolve_endpoint(grid: GridMap, text: str, what: str, paper: bool) -> tuple[int, int]:

@@ -16,7 +16,6 @@ import csv
 import json
 import math
 import multiprocessing as mp
-import os
 import statistics
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -29,6 +28,8 @@ from typing import Any, Protocol, TypeVar
 from agvplan.api import PAPER_GOAL, PAPER_START, builtin_map, builtin_maps, plan
 from agvplan.errors import InputError
 from agvplan.grid import GridMap
+from agvplan.io.atomic import atomic_path
+from agvplan.io.atomic import atomic_write_text as write_text_atomic
 from agvplan.planners.astar import astar
 from agvplan.planners.base import get_planner
 
@@ -287,21 +288,12 @@ class RowWriter:
 
 
 def write_csv_atomic(path: Path, columns: Sequence[str], rows: Iterable[dict[str, Any]]) -> None:
-    """Write a whole CSV file atomically (temporary file + rename)."""
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="", encoding="utf-8") as f:
+    """Write a whole CSV file atomically (:func:`agvplan.io.atomic.atomic_path`)."""
+    with atomic_path(path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(columns)
         for row in rows:
             w.writerow([_cell(row.get(c)) for c in columns])
-    os.replace(tmp, path)
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write a text file atomically."""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
 
 
 # ------------------------------------------------------------------------------------ summary

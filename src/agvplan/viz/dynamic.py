@@ -10,8 +10,6 @@ tracks and the executed trajectory with the decisions marked (paper Fig. 7).
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -28,6 +26,7 @@ from matplotlib.patches import Rectangle  # noqa: E402
 
 from agvplan.errors import InputError  # noqa: E402
 from agvplan.grid import GridMap  # noqa: E402
+from agvplan.io.atomic import atomic_path  # noqa: E402
 from agvplan.viz.plot import plot_grid, plot_markers, plot_path, save_figure  # noqa: E402
 
 if TYPE_CHECKING:
@@ -85,11 +84,6 @@ def plot_simulation(ax: Axes, res: SimResult, grid: GridMap, title: str | None =
     ax.set_title(title or res.scenario.get("name", ""), fontsize="small")
 
 
-def _atomic_target(path: Path) -> str:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    return tmp
-
 
 def animate(res: SimResult, grid: GridMap, out_gif: str | Path, *, fps: float = 4.0,
             dpi: int = 80) -> Path:
@@ -137,15 +131,9 @@ def animate(res: SimResult, grid: GridMap, out_gif: str | Path, *, fps: float = 
         canvas.draw()
         buf = np.asarray(canvas.buffer_rgba())
         frames.append(Image.fromarray(buf[:, :, :3].copy()).convert("P", palette=Image.ADAPTIVE))
-    tmp = _atomic_target(p)
-    try:
+    with atomic_path(p) as tmp:
         frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
                        duration=int(1000 / fps), loop=0)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return p
 
 

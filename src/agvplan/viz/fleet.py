@@ -7,8 +7,6 @@ with matplotlib's Agg canvas and assembled with Pillow; the file is written atom
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -23,6 +21,7 @@ from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
 from agvplan.errors import InputError  # noqa: E402
 from agvplan.grid import GridMap  # noqa: E402
+from agvplan.io.atomic import atomic_path  # noqa: E402
 from agvplan.viz.plot import new_map_figure, plot_grid, save_figure  # noqa: E402
 
 __all__ = ["animate_fleet", "plot_terminal", "plot_schedule"]
@@ -120,17 +119,9 @@ def animate_fleet(
         for a in artists:
             if a is not clock:
                 a.remove()
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".gif", dir=out.parent or ".")
-    os.close(fd)
-    try:
-        frames[0].save(tmp, save_all=True, append_images=frames[1:], duration=frame_ms, loop=0)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_path(out) as tmp:
+        frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
+                       duration=frame_ms, loop=0)
     return out
 
 

@@ -8,8 +8,6 @@ state, safe in worker processes) and saved atomically (temp file + :func:`os.rep
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -24,6 +22,7 @@ from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from agvplan.errors import InputError  # noqa: E402
 from agvplan.grid import GridMap  # noqa: E402
+from agvplan.io.atomic import atomic_path  # noqa: E402
 
 if TYPE_CHECKING:
     from agvplan.result import PlanResult
@@ -70,17 +69,8 @@ def check_figure_path(path: str | Path) -> Path:
 def save_figure(fig: Figure, path: str | Path, dpi: int = 120) -> Path:
     """Save ``fig`` to ``path`` atomically (a temp file in the same folder, then ``os.replace``)."""
     p = check_figure_path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=p.suffix, dir=p.parent)
-    os.close(fd)
-    try:
+    with atomic_path(p) as tmp:
         fig.savefig(tmp, dpi=dpi, bbox_inches="tight", format=p.suffix.lower().lstrip("."))
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the usual file mode
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return p
 
 

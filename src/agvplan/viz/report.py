@@ -7,8 +7,6 @@ Numbers come from :func:`agvplan.bench.report.summarize`; this module only draws
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import matplotlib
@@ -19,6 +17,7 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from agvplan.bench.report import Summary, render_markdown, summarize  # noqa: E402
+from agvplan.io.atomic import atomic_write_text  # noqa: E402
 from agvplan.viz.plot import save_figure  # noqa: E402
 
 __all__ = [
@@ -159,12 +158,5 @@ def write_report(directory: str | Path) -> Path:
             plots[kind] = out.name
     text = render_markdown(summary, plots)
     md = directory / "report.md"
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".report.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, md)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write_text(md, text)
     return md
