@@ -283,3 +283,23 @@ def test_terminal_demo_runs_the_windows(tmp_path):
     assert collisions([a["path"] for a in ex["agvs"]] + ex["manned_vehicles"]) == []
     assert ex["events"] and {ev["kind"] for ev in ex["events"]} <= set(KINDS)
     assert "window mode" in " ".join(d["summary"])
+
+
+def test_margin_one_forbids_following():
+    rng = np.random.default_rng(7)
+    for k in range(15):
+        blocked, conn, r0 = random_instance(rng)
+        r = plan_fleet(r0.instance, "sipp", margin=1)
+        ex = execute_schedule(r, delay_prob=0.2, seed=k, local="window", margin=1)
+        check_execution(blocked, conn, r, ex)
+        solved = [a for a in r.agents if a.solved]
+        agents = [{"start": a.spec.start, "goal": p[-1], "path": p}
+                  for a, p in zip(solved, ex.paths, strict=True)]
+        assert validate(blocked, agents, connectivity=conn, margin=1) == []
+
+
+def test_colony_global_replanner():
+    rng = np.random.default_rng(8)
+    blocked, conn, r = random_instance(rng)
+    ex = execute_schedule(r, delay_prob=0.3, seed=1, local="window", replan="iaca-adpa")
+    check_execution(blocked, conn, r, ex)
