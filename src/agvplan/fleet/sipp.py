@@ -20,58 +20,9 @@ import numpy as np
 
 from agvplan.fleet.reservations import INF, Reservations, edge_conflict
 from agvplan.grid import GridMap
+from agvplan.planners._heap import heap_pop, heap_push_grow
 
 __all__ = ["step_distances", "sipp_leg", "chain_schedule", "LegResult"]
-
-
-@nb.njit(cache=True)
-def heap_push(keys, items, size, key, item):  # pragma: no cover - compiled
-    """Push onto a binary min-heap held in growable parallel arrays; returns the arrays."""
-    n = size[0]
-    if n == keys.shape[0]:
-        k2 = np.empty(2 * n + 64, np.float64)
-        i2 = np.empty(2 * n + 64, np.int64)
-        k2[:n] = keys[:n]
-        i2[:n] = items[:n]
-        keys, items = k2, i2
-    i = n
-    while i > 0:
-        p = (i - 1) // 2
-        if keys[p] <= key:
-            break
-        keys[i] = keys[p]
-        items[i] = items[p]
-        i = p
-    keys[i] = key
-    items[i] = item
-    size[0] = n + 1
-    return keys, items
-
-
-@nb.njit(cache=True)
-def heap_pop(keys, items, size):  # pragma: no cover - compiled
-    """Pop the smallest ``(key, item)``; the heap must not be empty."""
-    top_k, top_i = keys[0], items[0]
-    n = size[0] - 1
-    size[0] = n
-    if n == 0:
-        return top_k, top_i
-    key, item = keys[n], items[n]
-    i = 0
-    while True:
-        c = 2 * i + 1
-        if c >= n:
-            break
-        if c + 1 < n and keys[c + 1] < keys[c]:
-            c = c + 1
-        if keys[c] >= key:
-            break
-        keys[i] = keys[c]
-        items[i] = items[c]
-        i = c
-    keys[i] = key
-    items[i] = item
-    return top_k, top_i
 
 
 @nb.njit(cache=True)
@@ -138,7 +89,7 @@ def _sipp_kernel(nbr, ws, we, wa, wc, width, delta, start, t_from, t0, goal, ser
         return np.empty(0, np.int64), np.empty(0, np.int64)
     g[found] = t0
     scell[found] = start
-    keys, items = heap_push(keys, items, size, float(t0 + hdist[start]), found)
+    keys, items = heap_push_grow(keys, items, size, float(t0 + hdist[start]), found)
     goal_state = -1
     expanded = 0
     while size[0] > 0:
@@ -185,7 +136,7 @@ def _sipp_kernel(nbr, ws, we, wa, wc, width, delta, start, t_from, t0, goal, ser
                     parent[s2] = s
                     scell[s2] = c2
                     f = arr + hdist[c2]
-                    keys, items = heap_push(keys, items, size, f - 1e-7 * arr, s2)
+                    keys, items = heap_push_grow(keys, items, size, f - 1e-7 * arr, s2)
     if goal_state < 0:
         return np.empty(0, np.int64), np.empty(0, np.int64)
     count = 0
@@ -230,7 +181,7 @@ def _chain_kernel(chain, min_wait, ws, we, wa, wc, width, delta, t_from, t0):  #
         return np.empty(0, np.int64)
     g[found] = t0
     sidx[found] = 0
-    keys, items = heap_push(keys, items, size, float(t0), found)
+    keys, items = heap_push_grow(keys, items, size, float(t0), found)
     goal_state = -1
     while size[0] > 0:
         _, s = heap_pop(keys, items, size)
@@ -270,7 +221,7 @@ def _chain_kernel(chain, min_wait, ws, we, wa, wc, width, delta, t_from, t0):  #
                 g[s2] = arr
                 parent[s2] = s
                 sidx[s2] = k + 1
-                keys, items = heap_push(keys, items, size, float(arr), s2)
+                keys, items = heap_push_grow(keys, items, size, float(arr), s2)
     if goal_state < 0:
         return np.empty(0, np.int64)
     arrivals = np.empty(m, np.int64)

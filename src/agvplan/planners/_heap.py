@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import numba as nb
+import numpy as np
 
-__all__ = ["heap_pop", "heap_push"]
+__all__ = ["heap_pop", "heap_push", "heap_push_grow"]
 
 
 @nb.njit(cache=True, inline="always")
@@ -21,6 +22,21 @@ def heap_push(keys, items, size, key, item):  # pragma: no cover - compiled
     keys[i] = key
     items[i] = item
     size[0] += 1
+
+
+@nb.njit(cache=True)
+def heap_push_grow(keys, items, size, key, item):  # pragma: no cover - compiled
+    """:func:`heap_push` for searches without a bound on their pushes: doubles the arrays when
+    full and returns them (``keys, items = heap_push_grow(...)``)."""
+    n = size[0]
+    if n == keys.shape[0]:
+        k2 = np.empty(2 * n + 64, np.float64)
+        i2 = np.empty(2 * n + 64, np.int64)
+        k2[:n] = keys[:n]
+        i2[:n] = items[:n]
+        keys, items = k2, i2
+    heap_push(keys, items, size, key, item)
+    return keys, items
 
 
 @nb.njit(cache=True)

@@ -147,6 +147,17 @@ class Colony(Planner):
         ``zeta_stag`` (index = iterations without improvement)."""
         raise NotImplementedError
 
+    @staticmethod
+    def fixed_schedules(iterations: int, alpha: float, beta: float, zeta: float) -> dict:
+        """Schedules of a colony with fixed alpha, beta and zeta (no ACS, no stagnation rule)."""
+        return {
+            "alpha": np.full(iterations, alpha),
+            "beta": np.full(iterations, beta),
+            "zeta": np.full(iterations, zeta),
+            "q0": np.zeros(iterations),
+            "zeta_stag": np.full(iterations + 1, zeta),
+        }
+
     def options(self, grid: GridMap) -> tuple[dict[str, int], dict[str, float]]:
         """Engine options beyond the shared ones (keys of :data:`engine.IOPT` / ``FOPT``)."""
         return {}, {}

@@ -36,13 +36,7 @@ class TACA(Colony):
 
     def schedules(self, iterations: int) -> dict[str, np.ndarray]:
         p = self.params
-        return {
-            "alpha": np.full(iterations, p.alpha),
-            "beta": np.full(iterations, p.beta),
-            "zeta": np.full(iterations, p.zeta),
-            "q0": np.zeros(iterations),
-            "zeta_stag": np.full(iterations + 1, p.zeta),
-        }
+        return self.fixed_schedules(iterations, p.alpha, p.beta, p.zeta)
 
 
 @register
