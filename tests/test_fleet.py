@@ -4,8 +4,6 @@ against brute-force space-time searches, inputs, JSON, lower bound (issue 5)."""
 from __future__ import annotations
 
 import json
-import os
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,17 +20,11 @@ from agvplan.fleet import (
 from agvplan.fleet.sipp import chain_schedule, sipp_leg
 from agvplan.grid import GridMap
 from fleet_validator import legal_step, step_distance, validate
+from oracles import require_shared
 
 FAST = {"ants": 20, "iterations": 20}
 
 
-def shared() -> Path:
-    root = Path(__file__).resolve().parents[2] / "shared" / "data"
-    if not root.is_dir() and os.environ.get("AGVPLAN_SHARED_DATA"):
-        root = Path(os.environ["AGVPLAN_SHARED_DATA"])
-    if not root.is_dir():
-        pytest.skip("shared data (/work/shared/data or $AGVPLAN_SHARED_DATA) not available")
-    return root
 
 
 def grid_of(rows: list[str], connectivity: int = 4) -> GridMap:
@@ -308,17 +300,17 @@ def test_bad_inputs_are_clear_errors(tmp_path):
 
 
 def test_scen_too_many_agents_and_map_mismatch():
-    d = shared() / "movingai" / "mapf" / "random-32-32-10"
+    d = require_shared() / "movingai" / "mapf" / "random-32-32-10"
     with pytest.raises(InputError, match="461 rows"):
         load_scen_instance(d / "random-32-32-10.map", d / "random-32-32-10-random-1.scen", 462)
-    w = shared() / "movingai" / "mapf" / "room-32-32-4" / "room-32-32-4.map"
-    wh = shared() / "movingai" / "mapf" / "warehouse-10-20-10-2-1"
+    w = require_shared() / "movingai" / "mapf" / "room-32-32-4" / "room-32-32-4.map"
+    wh = require_shared() / "movingai" / "mapf" / "warehouse-10-20-10-2-1"
     with pytest.raises(InputError, match="map"):
         load_scen_instance(w, wh / "warehouse-10-20-10-2-1-random-1.scen", 5)
 
 
 def test_lower_bound_matches_lacam_1113():
-    d = shared() / "movingai" / "mapf" / "random-32-32-10"
+    d = require_shared() / "movingai" / "mapf" / "random-32-32-10"
     inst = load_scen_instance(d / "random-32-32-10.map", d / "random-32-32-10-random-1.scen", 50)
     assert inst.grid.connectivity == 4
     r = plan_fleet(inst, "sipp")

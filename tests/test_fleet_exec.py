@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 from collections import deque
 from pathlib import Path
 
@@ -18,22 +17,16 @@ from agvplan.fleet.terminal import make_tasks, make_terminal, terminal_instance
 from agvplan.grid import GridMap
 from agvplan.io.movingai import read_movingai_map
 from fleet_validator import validate
+from oracles import require_shared
 
 FAST = {"ants": 10, "iterations": 10}
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "fleet"
 
 
-def shared() -> Path:
-    root = Path(__file__).resolve().parents[2] / "shared" / "data"
-    if not root.is_dir() and os.environ.get("AGVPLAN_SHARED_DATA"):
-        root = Path(os.environ["AGVPLAN_SHARED_DATA"])
-    if not root.is_dir():
-        pytest.skip("shared data (/work/shared/data or $AGVPLAN_SHARED_DATA) not available")
-    return root
 
 
 def scen50():
-    d = shared() / "movingai" / "mapf" / "random-32-32-10"
+    d = require_shared() / "movingai" / "mapf" / "random-32-32-10"
     return load_scen_instance(d / "random-32-32-10.map", d / "random-32-32-10-random-1.scen", 50)
 
 
@@ -201,7 +194,7 @@ def run(argv, capsys):
 
 
 def test_cli_fleet_scen_json_execute(tmp_path, capsys):
-    d = shared() / "movingai" / "mapf" / "room-32-32-4"
+    d = require_shared() / "movingai" / "mapf" / "room-32-32-4"
     out = tmp_path / "s.json"
     code, text, err = run([
         "fleet", str(d / "room-32-32-4.map"), "--scen", str(d / "room-32-32-4-random-1.scen"),
@@ -245,7 +238,7 @@ def test_cli_fleet_yaml_independent_and_gif(tmp_path, capsys):
     ],
 )
 def test_cli_bad_input_one_line(extra, needle, capsys):
-    d = shared() / "movingai" / "mapf" / "random-32-32-10"
+    d = require_shared() / "movingai" / "mapf" / "random-32-32-10"
     code, _, err = run(["fleet", str(d / "random-32-32-10.map"), "--scen",
                         str(d / "random-32-32-10-random-1.scen"), *extra], capsys)
     assert code == 2

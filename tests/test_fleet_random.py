@@ -3,9 +3,7 @@ method, the MovingAI MAPF scens with 10, 50 and 100 agents, generated terminals 
 
 from __future__ import annotations
 
-import os
 from collections import deque
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,17 +11,11 @@ import pytest
 from agvplan.fleet import AgentSpec, load_scen_instance, make_instance, plan_fleet
 from agvplan.grid import GridMap
 from fleet_validator import step_distance, validate
+from oracles import require_shared
 
 FAST = {"ants": 8, "iterations": 8}
 
 
-def shared() -> Path:
-    root = Path(__file__).resolve().parents[2] / "shared" / "data"
-    if not root.is_dir() and os.environ.get("AGVPLAN_SHARED_DATA"):
-        root = Path(os.environ["AGVPLAN_SHARED_DATA"])
-    if not root.is_dir():
-        pytest.skip("shared data (/work/shared/data or $AGVPLAN_SHARED_DATA) not available")
-    return root
 
 
 def _component(blocked: np.ndarray, seed_cell, conn: int) -> list[tuple[int, int]]:
@@ -136,7 +128,7 @@ def test_random_independent_reports_its_conflicts():
 @pytest.mark.parametrize("name", ["random-32-32-10", "warehouse-10-20-10-2-1", "room-32-32-4"])
 @pytest.mark.parametrize("n", [10, 50, 100])
 def test_movingai_scens(name, n):
-    d = shared() / "movingai" / "mapf" / name
+    d = require_shared() / "movingai" / "mapf" / name
     inst = load_scen_instance(d / f"{name}.map", d / f"{name}-random-1.scen", n)
     r = plan_fleet(inst, "sipp", order="shortest", reserve_starts=False)
     m = check_result(inst, r, 0)
@@ -149,7 +141,7 @@ def test_movingai_scens(name, n):
 
 
 def test_movingai_margin_one():
-    d = shared() / "movingai" / "mapf" / "random-32-32-10"
+    d = require_shared() / "movingai" / "mapf" / "random-32-32-10"
     inst = load_scen_instance(d / "random-32-32-10.map", d / "random-32-32-10-random-1.scen", 50)
     check_result(inst, plan_fleet(inst, "sipp", margin=1), 1)
 
