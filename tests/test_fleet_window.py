@@ -8,8 +8,6 @@ and diagonal crossing among AGVs, parked (unplanned) AGVs and manned vehicles.
 from __future__ import annotations
 
 import json
-import os
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,18 +19,10 @@ from agvplan.fleet.execute import _safety_commit, execute_schedule
 from agvplan.fleet.terminal import make_tasks, make_terminal, terminal_instance
 from agvplan.grid import GridMap
 from fleet_validator import validate
+from oracles import require_shared
 
 FAST = {"ants": 10, "iterations": 10}
 KINDS = ("wait", "side_wait", "local_replan", "block_bypass", "global_replan", "step_aside")
-
-
-def shared() -> Path:
-    root = Path(__file__).resolve().parents[2] / "shared" / "data"
-    if not root.is_dir() and os.environ.get("AGVPLAN_SHARED_DATA"):
-        root = Path(os.environ["AGVPLAN_SHARED_DATA"])
-    if not root.is_dir():
-        pytest.skip("shared data (/work/shared/data or $AGVPLAN_SHARED_DATA) not available")
-    return root
 
 
 def collisions(tracks) -> list[str]:
@@ -246,7 +236,7 @@ def run(argv, capsys):
 
 
 def test_cli_execute_window(tmp_path, capsys):
-    d = shared() / "movingai" / "mapf" / "random-32-32-10"
+    d = require_shared() / "movingai" / "mapf" / "random-32-32-10"
     out = tmp_path / "s.json"
     base = ["fleet", str(d / "random-32-32-10.map"), "--scen",
             str(d / "random-32-32-10-random-1.scen"), "--agents", "15", "--method", "sipp"]
@@ -263,10 +253,8 @@ def test_cli_execute_window(tmp_path, capsys):
 
 
 def test_scen_50_agents_window():
-    inst = load_scen_instance(
-        shared() / "movingai" / "mapf" / "random-32-32-10" / "random-32-32-10.map",
-        shared() / "movingai" / "mapf" / "random-32-32-10" / "random-32-32-10-random-1.scen",
-        50)
+    d = require_shared() / "movingai" / "mapf" / "random-32-32-10"
+    inst = load_scen_instance(d / "random-32-32-10.map", d / "random-32-32-10-random-1.scen", 50)
     r = plan_fleet(inst, "sipp")
     ex = execute_schedule(r, delay_prob=0.2, seed=1, local="window")
     m = check_execution(inst.grid.blocked, 4, r, ex)
