@@ -6,7 +6,9 @@ never imports :mod:`agvplan.viz`): per (algorithm label, map) the success rate (
 run time, iterations and I_conv; per label a log-log fit of run time against map size (number of
 cells); and mean convergence curves where histories were recorded. :func:`render_markdown`
 turns a summary (and the names of the plots drawn by :mod:`agvplan.viz.report`) into
-``report.md``.
+``report.md``. Moving-obstacle runs (``kind: dynamic``) are kept out of those plan statistics and
+summarised on their own per (global planner, scenario family): reached rate, collision-free rate,
+extra length over the global path, decision time per step (:class:`DynamicStats`).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import numpy as np
 
 from agvplan.bench.store import DB_NAME, Store
 
-__all__ = ["GroupStats", "Summary", "fit_loglog", "render_markdown", "summarize"]
+__all__ = ["DynamicStats", "GroupStats", "Summary", "fit_loglog", "render_markdown", "summarize"]
 
 _OPT_TOL = 1e-9
 
@@ -54,6 +56,48 @@ class GroupStats:
 
 
 @dataclass
+class DynamicStats:
+    """Statistics of the dynamic runs of one (planner label, scenario family) group."""
+
+    label: str
+    family: str
+    n: int = 0
+    reached: int = 0
+    collision_free: int = 0
+    #: runs that reached the goal without any collision
+    clean: int = 0
+    extra_lengths: list[float] = field(default_factory=list)
+    decision_ms_mean: list[float] = field(default_factory=list)
+    decision_ms_median: list[float] = field(default_factory=list)
+    runtimes: list[float] = field(default_factory=list)
+    #: event counts summed over the runs
+    counts: dict[str, int] = field(default_factory=dict)
+
+    def add(self, r: dict[str, Any]) -> None:
+        """Count one stored row."""
+        self.n += 1
+        reached = bool(r["reached"])
+        free = r["collisions"] is not None and int(r["collisions"]) == 0
+        self.reached += reached
+        self.collision_free += free
+        self.clean += reached and free
+        for col, dest in (
+            ("extra_length", self.extra_lengths),
+            ("decision_ms_mean", self.decision_ms_mean),
+            ("decision_ms_median", self.decision_ms_median),
+            ("runtime_s", self.runtimes),
+        ):
+            if r[col] is not None:
+                dest.append(float(r[col]))
+        for k in _DYN_COUNTS:
+            self.counts[k] = self.counts.get(k, 0) + int(r[k] or 0)
+
+
+#: Event/decision counters of a dynamic run shown in the report.
+_DYN_COUNTS = ("waits", "local_replans", "block_bypass", "global_replans", "step_asides")
+
+
+@dataclass
 class Summary:
     """Everything the report shows."""
 
@@ -72,6 +116,8 @@ class Summary:
     #: lengths divided by each run's A* optimum (1.0 = optimal)
     curves: dict[tuple[str, str], dict[str, Any]] = field(default_factory=dict)
     manifest: dict[str, Any] = field(default_factory=dict)
+    #: (label, scenario family) -> statistics of the ``kind: dynamic`` runs
+    dynamic: dict[tuple[str, str], DynamicStats] = field(default_factory=dict)
 
 
 def fit_loglog(x: np.ndarray, y: np.ndarray) -> tuple[float, float] | None:
@@ -113,8 +159,14 @@ def summarize(directory: str | Path) -> Summary:
     status: dict[str, int] = {}
     scale: dict[str, tuple[list[int], list[float]]] = {}
     hist: dict[tuple[str, str], dict[str, list[list[float | None]]]] = {}
+    dynamic: dict[tuple[str, str], DynamicStats] = {}
     for r in rows:
         label = r["label"] or r["algorithm"]
+        if r.get("kind") == "dynamic":
+            status[r["status"]] = status.get(r["status"], 0) + 1
+            dk = (label, r["family"] or r["scen"] or "-")
+            dynamic.setdefault(dk, DynamicStats(*dk)).add(r)
+            continue
         key = (label, r["map"])
         cells = int(r["map_width"]) * int(r["map_height"])
         g = groups.get(key)
@@ -178,6 +230,7 @@ def summarize(directory: str | Path) -> Summary:
         fits=fits,
         curves=curves,
         manifest=manifests[-1] if manifests else {},
+        dynamic=dict(sorted(dynamic.items())),
     )
 
 
@@ -224,6 +277,17 @@ def render_markdown(summary: Summary, plots: dict[str, str]) -> str:
         f'import sqlite3, pandas as pd; df = pd.read_sql("select * from runs", '
         f'sqlite3.connect("{s.directory / DB_NAME}"))',
         "```",
+    ]
+    if s.groups or not s.dynamic:
+        lines += _plan_sections(s, plots)
+    if s.dynamic:
+        lines += _dynamic_section(s)
+    return "\n".join(lines) + "\n"
+
+
+def _plan_sections(s: Summary, plots: dict[str, str]) -> list[str]:
+    """The single-AGV (and fleet) part of the report."""
+    lines = [
         "",
         "Success = status `solved`; optimal = length <= A* optimum + 1e-9 (same move model, "
         "SPEC 9 (a)); gap = length / optimum - 1 over solved runs (mean ± std, median); "
@@ -274,4 +338,53 @@ def render_markdown(summary: Summary, plots: dict[str, str]) -> str:
             lines += ["", f"## {title}", "", f"![{kind}]({plots[kind]})"]
     if "convergence" not in plots:
         lines += ["", "No convergence histories recorded (spec `history: false` or A* only)."]
-    return "\n".join(lines) + "\n"
+    return lines
+
+
+def _dynamic_section(s: Summary) -> list[str]:
+    """One table of the moving-obstacle runs: a block of rows per global planner."""
+    lines = [
+        "",
+        "## Moving obstacles (kind: dynamic)",
+        "",
+        "Per global planner and scenario family (`all` = every family): reached = the AGV arrived "
+        "within T_max; collision-free = no actual collision (vertex, swap, diagonal crossing); "
+        "extra length = executed length - global path length over reached runs; decision time = "
+        "wall-clock time of one scroll-window decision (mean of the runs' means, median of the "
+        "runs' medians); counts are means per run (SPEC 7, issue 4).",
+        "",
+        "| planner | scenarios | runs | reached | collision-free | reached & collision-free "
+        "| extra length mean ± std | extra length median | waits | local re-plans "
+        "| block-bypass | global re-plans | step-asides | decision mean [ms] "
+        "| decision median [ms] | runtime mean [s] |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    labels = list(dict.fromkeys(k[0] for k in s.dynamic))
+    for label in labels:
+        groups = [g for (la, _), g in s.dynamic.items() if la == label]
+        if len(groups) > 1:
+            total = DynamicStats(label, "all")
+            for g in groups:
+                total.n += g.n
+                total.reached += g.reached
+                total.collision_free += g.collision_free
+                total.clean += g.clean
+                total.extra_lengths += g.extra_lengths
+                total.decision_ms_mean += g.decision_ms_mean
+                total.decision_ms_median += g.decision_ms_median
+                total.runtimes += g.runtimes
+                for k, v in g.counts.items():
+                    total.counts[k] = total.counts.get(k, 0) + v
+            groups.append(total)
+        for g in groups:
+            em, es, emed = _stats(g.extra_lengths)
+            dmed = float(np.median(g.decision_ms_median)) if g.decision_ms_median else math.nan
+            counts = " | ".join(_fmt(g.counts.get(k, 0) / g.n, 3) for k in _DYN_COUNTS)
+            lines.append(
+                f"| {label} | {g.family} | {g.n} | {g.reached / g.n:.1%} "
+                f"| {g.collision_free / g.n:.1%} | {g.clean / g.n:.1%} "
+                f"| {_fmt(em, 3)} ± {_fmt(es, 2)} | {_fmt(emed, 3)} | {counts} "
+                f"| {_fmt(_stats(g.decision_ms_mean)[0], 3)} | {_fmt(dmed, 3)} "
+                f"| {_fmt(_stats(g.runtimes)[0], 3)} |"
+            )
+    return lines
