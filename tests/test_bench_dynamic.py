@@ -395,3 +395,14 @@ def test_cli_fails_before_any_run(tmp_path: Path, capsys: pytest.CaptureFixture)
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "scenarios[1].generate.radius" in err[0], err
     assert not (tmp_path / "out").exists()
+
+
+def test_history_false_drops_the_trajectory(tmp_path: Path) -> None:
+    write_spec(tmp_path)
+    spec = {"kind": "dynamic", "scenarios": ["scen/*.yaml"], "history": False}
+    exp = load_spec(tmp_path / "h.yaml", data=spec)
+    run_experiment(exp, tmp_path / "out", workers=0, progress=False)
+    with Store(tmp_path / "out", create=False) as store:
+        (row,) = store.rows()
+    assert row["trajectory"] is None and row["reached"] == 1
+    assert json.loads(row["path"])[-1] == HAND["agv"]["goal"]

@@ -5,6 +5,10 @@ run key) and ``manifest`` (one row per invocation: versions, git commit, host, C
 Rows are written with ``INSERT OR IGNORE`` in one transaction per finished batch, so a
 ``kill -9`` loses at most the runs still in flight and a key is never stored twice; a rerun skips
 the keys already present (resume). ``DIR/manifest.json`` mirrors the latest manifest row.
+Moving-obstacle runs (``kind: dynamic``) fill the columns ``family`` .. ``decision_ms_median``
+(reached, steps, collisions, waits, local re-plans, block-and-bypass, global re-plans,
+step-asides, extra length, decision time per step) and keep their ``trajectory.json`` document
+in ``trajectory`` (unless the spec says ``history: false``); other kinds leave them NULL.
 
 Load everything into pandas with one line::
 
