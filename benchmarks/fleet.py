@@ -63,14 +63,54 @@ def run_one(name: str, n: int, config: str, repeats: int) -> dict:
     }
 
 
-def pymapf_rows(repeats: int) -> list[dict]:
+PYMAPF_SOLVERS = {"pymapf-prioritized": ("prioritized", {}),
+                  "pymapf-lacam": ("lacam", {"time_limit": 30.0, "seed": 0})}
+
+
+def pymapf_rows(instances, repeats: int) -> list[dict]:
+    """The same instances solved by ``pymapf`` (prioritized planning, LaCAM), where installed.
+
+    pymapf's cells are ``(row, col)``; its paths are converted to ``(x, y)`` and re-checked by
+    agvplan's conflict finder, and the lower bound is agvplan's (sum of 4-connected optima)."""
     try:
-        import pymapf  # noqa: F401
+        import pymapf
     except ImportError:
         print("pymapf is not installed: no pymapf rows", file=sys.stderr)
         return []
-    print("pymapf is installed but its API is not wired in this script", file=sys.stderr)
-    return []
+    rows = []
+    for name, n in instances:
+        inst = load_scen_instance(DATA / name / f"{name}.map", DATA / name / f"{name}-random-1.scen", n)
+        lb = plan_fleet(inst, "independent").metrics()["sum_of_costs_lower_bound"]
+        grid = pymapf.GridMap(inst.grid.blocked.astype(int).tolist())
+        agents = [pymapf.Agent(str(a.id), (a.start[1], a.start[0]), (a.goal[1], a.goal[0]))
+                  for a in inst.agents]
+        problem = pymapf.MAPFProblem(grid, agents)
+        for label, (solver, kwargs) in PYMAPF_SOLVERS.items():
+            best, sol, error = None, None, ""
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                try:
+                    sol = pymapf.solve(problem, solver, **kwargs)
+                except Exception as exc:  # a peer's failure is a row, not a crash
+                    sol, error = None, f"{type(exc).__name__}: {exc}"[:60]
+                wall = time.perf_counter() - t0
+                best = wall if best is None else min(best, wall)
+            paths = [] if sol is None else [[(c[1], c[0]) for c in sol.paths.get(str(a.id), [])]
+                                            for a in inst.agents]
+            solved = sol is not None and all(paths)
+            soc = sum(len(p) - 1 for p in paths) if solved else None
+            conflicts = sum(find_conflicts(paths).values()) if solved else None
+            row = {"instance": f"{name}-random-1", "agents": n, "config": label,
+                   "solved": solved, "n_solved": sum(1 for p in paths if p), "conflicts": conflicts,
+                   "soc": soc, "soc_lb": lb,
+                   "soc_over_lb": round(soc / lb, 4) if soc else None,
+                   "makespan": max(len(p) - 1 for p in paths) if solved else None,
+                   "time_s": round(best, 4), "error": error}
+            rows.append(row)
+            print(f"{row['instance']:34} {n:>4} {label:18} {row['n_solved']:>3}/{n:<3} "
+                  f"{conflicts!s:>5} {soc!s:>6} {lb:>6} {row['soc_over_lb']!s:>7} "
+                  f"{row['makespan']!s:>5} {best:>8.3f} {error}", flush=True)
+    return rows
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -98,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"{row['conflicts']:>5} {row['soc']:>6} {row['soc_lb']:>6} "
                   f"{row['soc_over_lb']:>7.3f} {row['makespan']:>5} {row['time_s']:>8.3f}",
                   flush=True)
-    rows += pymapf_rows(repeats)
+    rows += pymapf_rows(instances, repeats)
     if args.json:
         meta = {"host": platform.node(), "python": platform.python_version()}
         args.json.write_text(json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n")
