@@ -12,7 +12,10 @@ from agvplan.io.maps import load_map
 from agvplan.planners.base import algorithms, make_planner
 from agvplan.result import PlanResult
 
-__all__ = ["algorithms", "builtin_map", "builtin_maps", "load_map", "plan", "PAPER_START", "PAPER_GOAL"]
+__all__ = [
+    "algorithms", "builtin_map", "builtin_maps", "load_map", "plan", "resolve_map",
+    "PAPER_START", "PAPER_GOAL",
+]
 
 #: The paper's start and goal in paper coordinates (SPEC 3): cells 21 and 399 on a 20x20 map.
 PAPER_START = (1, 19)
@@ -35,6 +38,26 @@ def builtin_map(name: str, **moves: Any) -> GridMap:
     if name not in maps:
         raise InputError(f"unknown built-in map {name!r}; known: {', '.join(maps)}")
     return load_map(maps[name], **moves)
+
+
+def resolve_map(ref: str | Path, base: str | Path | None = None, **moves: Any) -> GridMap:
+    """A map named the way every agvplan input file and command names one.
+
+    ``ref`` is a file path (relative to ``base`` when given), ``builtin:NAME``, or the bare
+    ``NAME`` of a built-in map when no such file exists. ``moves`` set the move model.
+    """
+    text = str(ref)
+    names = builtin_maps()
+    if text.startswith("builtin:"):
+        return builtin_map(text.removeprefix("builtin:"), **moves)
+    p = Path(text)
+    if not p.is_absolute() and base is not None:
+        p = Path(base) / p
+    if p.exists() or text not in names:
+        if not p.exists():
+            raise InputError(f"map file not found: {p} (built-in maps: {', '.join(names)})")
+        return load_map(p, **moves)
+    return builtin_map(text, **moves)
 
 
 def plan(

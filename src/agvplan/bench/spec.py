@@ -84,7 +84,6 @@ from typing import Any, Literal
 
 import numba
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from agvplan.api import PAPER_GOAL, PAPER_START, builtin_map
@@ -92,6 +91,7 @@ from agvplan.errors import InputError
 from agvplan.grid import GridMap
 from agvplan.io.maps import load_map
 from agvplan.io.movingai import read_scen
+from agvplan.io.yamlfile import read_yaml_mapping
 from agvplan.planners.base import get_planner
 
 __all__ = [
@@ -489,21 +489,7 @@ def random_pairs(
 
 
 def _read_yaml(path: Path) -> dict[str, Any]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"spec file not found: {path}") from None
-    except (IsADirectoryError, UnicodeDecodeError):
-        raise InputError(f"{path}: not a readable YAML spec") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = f":{mark.line + 1}" if mark is not None else ""
-        raise InputError(f"{path}{line}: invalid YAML ({getattr(exc, 'problem', exc)})") from None
-    if not isinstance(data, dict):
-        raise InputError(f"{path}: a spec must be a YAML mapping with maps, algorithms, ...")
-    return data
+    return read_yaml_mapping(path, "spec")
 
 
 def _loc(loc: tuple[Any, ...]) -> str:

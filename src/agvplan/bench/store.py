@@ -25,7 +25,6 @@ import socket
 import sqlite3
 import subprocess
 import sys
-import tempfile
 import time
 from collections.abc import Iterable, Iterator
 from importlib import metadata
@@ -33,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from agvplan.errors import InputError
+from agvplan.io.atomic import atomic_path, atomic_write_text
 
 __all__ = ["COLUMNS", "EXPORT_COLUMNS", "Store", "environment", "export_results"]
 
@@ -205,7 +205,7 @@ class Store:
             "INSERT INTO manifest (created_at, spec_hash, data) VALUES (?, ?, ?)",
             (time.time(), data.get("spec_hash"), text),
         )
-        _atomic_write(self.dir / "manifest.json", text + "\n")
+        atomic_write_text(self.dir / "manifest.json", text + "\n")
 
     def manifests(self) -> list[dict[str, Any]]:
         """Every recorded invocation, oldest first."""
@@ -220,19 +220,6 @@ def _sql_value(v: Any) -> Any:
     if isinstance(v, float) and v != v:  # NaN -> NULL
         return None
     return v
-
-
-def _atomic_write(path: Path, text: str | bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(text.encode() if isinstance(text, str) else text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 # --------------------------------------------------------------------------- manifest content
@@ -267,7 +254,8 @@ def _git_commit() -> str | None:
 def environment() -> dict[str, Any]:
     """agvplan and dependency versions, git commit, host, CPU (for the manifest)."""
     versions = {}
-    for dist in ("agvplan", "numpy", "numba", "pydantic", "dask", "distributed", "pyyaml"):
+    for dist in ("agvplan", "numpy", "numba", "pydantic", "dask", "distributed", "pyyaml",
+                 "matplotlib", "typer", "rich", "pillow", "pyarrow", "pandas"):
         try:
             versions[dist] = metadata.version(dist)
         except metadata.PackageNotFoundError:
@@ -300,20 +288,13 @@ def export_results(out_dir: str | Path, fmt: str = "csv") -> Path:
         data = list(store.iter_rows(EXPORT_COLUMNS))
         out = store.dir / f"results.{fmt}"
         if fmt == "csv":
-            fd, tmp = tempfile.mkstemp(dir=store.dir, prefix=".results.", suffix=".tmp")
-            try:
-                with os.fdopen(fd, "w", newline="", encoding="utf-8") as fh:
-                    w = csv.writer(fh)
-                    w.writerow(EXPORT_COLUMNS)
-                    w.writerows(["" if v is None else v for v in row] for row in data)
-                os.replace(tmp, out)
-            except BaseException:
-                Path(tmp).unlink(missing_ok=True)
-                raise
+            with atomic_path(out) as tmp, open(tmp, "w", newline="", encoding="utf-8") as fh:
+                w = csv.writer(fh)
+                w.writerow(EXPORT_COLUMNS)
+                w.writerows(["" if v is None else v for v in row] for row in data)
         else:
             cols = list(zip(*data, strict=True)) if data else [()] * len(EXPORT_COLUMNS)
             table = pa.table({n: list(c) for n, c in zip(EXPORT_COLUMNS, cols, strict=True)})
-            tmp = store.dir / ".results.parquet.tmp"
-            pq.write_table(table, tmp)
-            os.replace(tmp, out)
+            with atomic_path(out) as tmp:
+                pq.write_table(table, tmp)
     return out

@@ -19,7 +19,8 @@ import click
 import typer
 from typer.core import TyperCommand
 
-from agvplan.api import algorithms, builtin_map, builtin_maps, load_map
+from agvplan.api import algorithms, builtin_maps, load_map
+from agvplan.api import resolve_map as api_resolve_map
 from agvplan.errors import InputError
 from agvplan.grid import GridMap
 from agvplan.io.atomic import atomic_write_text as write_text_atomic
@@ -140,15 +141,8 @@ def parse_rows(text: str | None, n_rows: int) -> range:
 
 
 def resolve_map(spec: str, *, connectivity: int = 8, corner_cutting: bool = False) -> GridMap:
-    """A map file path, or the name of a built-in map (``classic``, ...)."""
-    moves = {"connectivity": connectivity, "corner_cutting": corner_cutting}
-    p = Path(spec)
-    if p.exists():
-        return load_map(p, **moves)
-    names = builtin_maps()
-    if spec in names:
-        return builtin_map(spec, **moves)
-    raise InputError(f"map file not found: {spec} (built-in maps: {', '.join(names)})")
+    """A map file path, ``builtin:NAME`` or the name of a built-in map (``classic``, ...)."""
+    return api_resolve_map(spec, connectivity=connectivity, corner_cutting=corner_cutting)
 
 
 def _check_out_path(path: Path, option: str) -> Path:

@@ -36,6 +36,9 @@ from agvplan.dynamic.obstacles import Obstacle
 from agvplan.dynamic.simulate import DEFAULT_PLANNER, SimResult, simulate
 from agvplan.errors import InputError
 from agvplan.grid import GridMap
+from agvplan.io.atomic import atomic_write_text
+from agvplan.io.matrix import parse_matrix_text
+from agvplan.io.yamlfile import read_yaml_mapping
 from agvplan.planners.pso import PSOParams
 
 __all__ = ["Scenario", "ScenarioSpec", "load_scenario", "parse_scenario", "dump_scenario"]
@@ -161,16 +164,9 @@ def _loc(err: dict) -> str:
 
 
 def _grid_from_rows(rows: list, where: str) -> np.ndarray:
-    out = []
-    for i, r in enumerate(rows):
-        vals = [int(c) for c in r.split()] if isinstance(r, str) and " " in r.strip() else (
-            [int(c) for c in r] if isinstance(r, str) else list(r))
-        if any(v not in (0, 1) for v in vals):
-            raise InputError(f"{where}: grid row {i} must contain only 0 and 1")
-        out.append(vals)
-    if len({len(r) for r in out}) != 1:
-        raise InputError(f"{where}: grid rows have different lengths")
-    return np.array(out, dtype=bool)
+    """``grid:`` rows (strings like ``"0010"`` or ``"0 0 1 0"``, or lists of 0/1) as a grid."""
+    text = "\n".join(r if isinstance(r, str) else " ".join(str(v) for v in r) for r in rows)
+    return parse_matrix_text(text, f"{where}: grid")
 
 
 def parse_scenario(data: Any, where: str = "scenario", base: Path | None = None,
@@ -190,12 +186,9 @@ def parse_scenario(data: Any, where: str = "scenario", base: Path | None = None,
         raise InputError(f"{where}: {exc}") from None
     moves = {"connectivity": spec.connectivity, "corner_cutting": spec.corner_cutting}
     if spec.map is not None:
-        from agvplan.io.maps import load_map
+        from agvplan.api import resolve_map
 
-        p = Path(spec.map)
-        if not p.is_absolute() and base is not None:
-            p = base / p
-        grid = load_map(p, **moves)
+        grid = resolve_map(spec.map, base, **moves)
     elif spec.builtin is not None:
         from agvplan.api import builtin_map
 
@@ -240,26 +233,12 @@ def parse_scenario(data: Any, where: str = "scenario", base: Path | None = None,
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario YAML file."""
     p = Path(path)
-    if not p.exists():
-        raise InputError(f"scenario file not found: {p}")
-    if p.is_dir():
-        raise InputError(f"scenario path is a directory: {p}")
-    try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = f" line {mark.line + 1}" if mark is not None else ""
-        raise InputError(f"{p}:{line} invalid YAML") from None
-    except UnicodeDecodeError:
-        raise InputError(f"{p}: not a text file") from None
+    data = read_yaml_mapping(p, "scenario")
     return parse_scenario(data, str(p), p.parent, p.stem)
 
 
 def dump_scenario(data: dict[str, Any], path: str | Path) -> None:
     """Write a scenario document atomically (flow style for short lists)."""
-    p = Path(path)
-    tmp = p.with_suffix(p.suffix + ".tmp")
-
     class _Dumper(yaml.SafeDumper):
         pass
 
@@ -269,5 +248,4 @@ def dump_scenario(data: dict[str, Any], path: str | Path) -> None:
         return dumper.represent_sequence("tag:yaml.org,2002:seq", seq, flow_style=flow)
 
     _Dumper.add_representer(list, _list)
-    tmp.write_text(yaml.dump(data, Dumper=_Dumper, sort_keys=False), encoding="utf-8")
-    tmp.replace(p)
+    atomic_write_text(path, yaml.dump(data, Dumper=_Dumper, sort_keys=False))

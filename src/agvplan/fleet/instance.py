@@ -25,11 +25,12 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from agvplan.api import builtin_map, builtin_maps
+from agvplan.api import resolve_map
 from agvplan.errors import InputError
 from agvplan.grid import GridMap
 from agvplan.io.maps import load_map
 from agvplan.io.movingai import read_scen
+from agvplan.io.yamlfile import read_yaml_mapping
 
 __all__ = ["AgentSpec", "FleetInstance", "load_scen_instance", "load_fleet_yaml", "make_instance"]
 
@@ -148,12 +149,7 @@ class _FleetModel(BaseModel):
 def load_fleet_yaml(path: str | Path, *, connectivity: int | None = None) -> FleetInstance:
     """Read a fleet YAML (see the module docstring); ``connectivity`` overrides the file's."""
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"fleet file not found: {path}") from None
-    except yaml.YAMLError as exc:
-        raise InputError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    data = read_yaml_mapping(path, "fleet")
     try:
         model = _FleetModel.model_validate(data)
     except ValidationError as exc:
@@ -164,14 +160,10 @@ def load_fleet_yaml(path: str | Path, *, connectivity: int | None = None) -> Fle
         "connectivity": connectivity or model.connectivity,
         "corner_cutting": model.corner_cutting,
     }
+    grid = resolve_map(model.map, path.parent, **moves)
     map_path = Path(model.map)
-    if not map_path.is_absolute():
+    if not map_path.is_absolute() and (path.parent / map_path).exists():
         map_path = path.parent / map_path
-    if not map_path.exists() and model.map in builtin_maps():
-        grid = builtin_map(model.map, **moves)
-        map_path = Path(model.map)
-    else:
-        grid = load_map(map_path, **moves)
     agents = [
         AgentSpec(
             id=a.id,
