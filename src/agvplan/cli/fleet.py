@@ -125,6 +125,8 @@ def fleet_command(
         raise InputError(f"--delay-prob must be in [0, 1), got {delay_prob}")
     if local not in ("order", "window"):
         raise InputError(f"--local must be 'window' or 'order', got {local!r}")
+    if not execute and (delay_prob != 0.0 or local != "order"):
+        raise InputError("--delay-prob and --local only apply with --execute")
     _check_out(json_out, ".json", "--json")
     _check_out(gif, ".gif", "--gif")
     inst = _instance(target, scen, agents, connectivity)

@@ -130,6 +130,8 @@ class PaperConfig:
         known = builtin_maps()
         if isinstance(maps, str):
             maps = [m.strip() for m in maps.split(",") if m.strip()]
+            if not maps:
+                raise InputError(f"--maps names no map; known: {', '.join(known)}")
         if maps is None or len(maps) == 0:
             maps = QUICK_MAPS if quick else tuple(known)
         bad = [m for m in maps if m not in known]

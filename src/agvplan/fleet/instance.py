@@ -120,7 +120,7 @@ def load_scen_instance(
 class _GoalModel(BaseModel):
     model_config = ConfigDict(extra="forbid")
     cell: tuple[int, int]
-    service: int = Field(0, ge=0)
+    service: int = Field(0, ge=0, le=100_000)
 
 
 class _AgvModel(BaseModel):
@@ -128,7 +128,7 @@ class _AgvModel(BaseModel):
     id: str | int
     start: tuple[int, int]
     goals: list[_GoalModel] = Field(min_length=1)
-    release: int = Field(0, ge=0)
+    release: int = Field(0, ge=0, le=100_000)
 
     @field_validator("goals", mode="before")
     @classmethod

@@ -25,6 +25,7 @@ import numba as nb
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from agvplan import metrics
 from agvplan.grid import GridMap
 from agvplan.planners.base import Planner, register
 from agvplan.result import PlanResult, Status
@@ -658,5 +659,9 @@ class PSOGlobal(Planner):
             return result
         result.status = Status.SOLVED
         result.path = best.path
-        result.best_iteration = best_iter
+        # SPEC 9 from the recorded curves, exactly as for the colonies (best_iter, the restart
+        # that produced the returned path, can differ when a restart ties the best length)
+        result.best_iteration = metrics.convergence_iteration(hist["best_so_far"]) or best_iter
+        result.stable_iteration = metrics.stable_iteration(hist["iteration_best"],
+                                                           hist["best_so_far"])
         return result

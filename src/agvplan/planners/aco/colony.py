@@ -37,7 +37,10 @@ class ColonyParams(BaseModel):
     )
     directed: bool = Field(False, description="deposit on i->j only (default: both directions)")
     time_limit: float | None = Field(
-        None, gt=0, description="stop after this many seconds (checked between ants)"
+        None,
+        gt=0,
+        description="stop after this many seconds, counted from the call (checked between "
+        "ants; the set-up and the first iteration always run whole)",
     )
     smooth_path: bool = Field(
         False,
@@ -185,6 +188,7 @@ class Colony(Planner):
         fopt[engine.F_PSI] = 1.0
         fopt[engine.F_MMAS_RATIO] = 50.0
         fopt[engine.F_TIME_LIMIT] = p.time_limit or 0.0
+        fopt[engine.F_T0] = t0
         ints, floats = self.options(grid)
         for k, v in ints.items():
             iopt[engine.IOPT[k]] = int(v)

@@ -54,7 +54,8 @@ F_TIME_LIMIT = 10
 F_Q2 = 11
 F_PHI1 = 12
 F_PHI2 = 13
-N_FOPT = 14
+F_T0 = 14  # perf_counter() when the run started (the time limit counts from it)
+N_FOPT = 15
 
 IOPT = {
     "ants": I_ANTS, "iterations": I_ITERATIONS, "transition": I_TRANSITION,
@@ -68,6 +69,7 @@ FOPT = {
     "Q": F_Q, "tau0": F_TAU0, "floor": F_FLOOR, "psi": F_PSI, "elitist": F_ELITIST,
     "mmas_ratio": F_MMAS_RATIO, "p_mutation": F_P_MUTATION, "w_L": F_W_L, "w_B": F_W_B,
     "w_E": F_W_E, "time_limit": F_TIME_LIMIT, "Q2": F_Q2, "phi1": F_PHI1, "phi2": F_PHI2,
+    "t0": F_T0,
 }
 
 _SQRT2 = np.sqrt(2.0)
@@ -553,13 +555,13 @@ def run_colony(
     fw = np.zeros(3)
     worst = np.zeros(3)
     ant_id = 0
-    t_start = 0.0
-    if time_limit > 0:
+    t_start = fopt[F_T0]
+    if time_limit > 0 and t_start <= 0:
         with nb.objmode(t_start="float64"):
             t_start = _now()
     iters_done = 0
     t_last = t_start
-    per_ant_clock = time_limit > 0  # until the first iteration has shown its cost
+    per_ant_clock = False  # the first iteration always runs whole; then as its cost says
 
     for it in range(T):
         alpha = alpha_s[it]
@@ -833,6 +835,8 @@ def run_colony(
                 if not directed:
                     ltau[best_path[q] * 8 + ((d + 4) & 7)] = 0.0
 
+        if out_of_time and ran == 0:
+            break  # the limit fell between iterations: nothing of this one to record
         hist[0, it] = ib_len if ib_n > 0 else np.nan
         hist[1, it] = best_len if best_n > 0 else np.nan
         hist[2, it] = sum_len / arrived if arrived > 0 else np.nan
