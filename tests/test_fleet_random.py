@@ -64,6 +64,12 @@ def check_result(inst, result, margin: int) -> dict:
     m = d["metrics"]
     errs = validate(g.blocked, d["agents"], connectivity=g.connectivity, margin=margin)
     assert errs == [], errs[:5]
+    if result.failed_on_map:  # failed AGVs stay parked at their starts: nobody may pass them
+        parked = [{"id": f"failed-{a['id']}", "start": a["start"], "goal": a["start"],
+                   "path": [a["start"]]} for a in d["agents"] if not a["path"]]
+        everyone = [a for a in d["agents"] if a["path"]] + parked
+        errs = validate(g.blocked, everyone, connectivity=g.connectivity, margin=margin)
+        assert errs == [], errs[:5]
     solved = [a for a in d["agents"] if a["path"]]
     assert m["n_agents"] == len(inst.agents)
     assert m["n_solved"] == len(solved)

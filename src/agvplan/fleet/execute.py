@@ -130,7 +130,8 @@ def _execute_order(
     """The planned-order executor (``local="order"``, see the module docstring)."""
     rng = np.random.default_rng(seed)
     agents = [a for a in result.agents if a.solved]
-    parked = [tuple(a.spec.start) for a in result.agents if not a.solved]
+    parked = [tuple(a.spec.start) for a in result.agents
+              if not a.solved and result.failed_on_map]
     routes = [_route(a.path) for a in agents]
     services = []
     for a, (cells, _, _) in zip(agents, routes, strict=True):
@@ -498,7 +499,8 @@ def _execute_window(
     grid = result.instance.grid
     agents = [a for a in result.agents if a.solved]
     n = len(agents)
-    parked = [tuple(a.spec.start) for a in result.agents if not a.solved]
+    parked = [tuple(a.spec.start) for a in result.agents
+              if not a.solved and result.failed_on_map]
     keys = [f"agv:{a.spec.id}" for a in agents]
     legs, services = zip(*[_legs(a) for a in agents], strict=True) if agents else ((), ())
     leg = [0] * n

@@ -447,7 +447,8 @@ class _FleetPlanner:
             s2, st2, _ = self.run(perm, routes)
             if key(s2) > key(scheds):
                 scheds, stats = s2, st2
-        res = FleetResult(self.inst, self.method, scheds, lbs)
+        res = FleetResult(self.inst, self.method, scheds, lbs,
+                          failed_on_map=self.reserve_starts)
         res.conflicts_resolved = stats
         res.planning_time_s = time.perf_counter() - t0
         res.extra = {"priority_swapped": swapped}

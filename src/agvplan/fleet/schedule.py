@@ -80,6 +80,10 @@ class FleetResult:
     conflicts_resolved: dict[str, int] = field(default_factory=dict)
     conflicts: dict[str, int] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+    #: Whether AGVs that failed stay on the map, parked at their starts. ``False`` when planned
+    #: with ``reserve_starts=False``: others may pass those starts, so a failed AGV is taken
+    #: as never having entered (it waits in its depot).
+    failed_on_map: bool = True
 
     @property
     def solved(self) -> bool:
