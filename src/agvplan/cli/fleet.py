@@ -189,11 +189,12 @@ def terminal_command(
         raise InputError(f"--out {out} exists and is not a folder")
     layout = make_terminal(cranes, blocks, connectivity=connectivity)
     inst = terminal_instance(layout, agvs, make_tasks(layout, tasks, np.random.default_rng(seed)))
+    # plan first, so that a bad method or planner writes nothing
+    result = plan_fleet(inst, method, planner=planner, planner_params=parse_set(set_), seed=seed)
     out.mkdir(parents=True, exist_ok=True)
     inst.map_path = "terminal.map"
     write_movingai_map(layout.grid, out / "terminal.map")
     dump_fleet_yaml(inst, out / "fleet.yaml", "terminal.map")
-    result = plan_fleet(inst, method, planner=planner, planner_params=parse_set(set_), seed=seed)
     result.write_json(out / "schedule.json")
     plot_terminal(layout, out / "terminal.png", result.paths())
     written = ["terminal.map", "fleet.yaml", "schedule.json", "terminal.png"]

@@ -221,6 +221,9 @@ def parse_scenario(data: Any, where: str = "scenario", base: Path | None = None,
                                  f"{grid.width}x{grid.height} map")
             if grid.blocked[c[1], c[0]]:
                 raise InputError(f"{where}: {what} {list(c)} is on a static obstacle")
+        if o.appear == 0 and tuple(cells[0]) == tuple(spec.agv.start):
+            raise InputError(f"{where}: obstacles.{i} ({o.id}) starts on the AGV's start cell "
+                             "at t = 0 (a collision before anything can act)")
         if o.waypoints:
             for k in range(1, len(o.waypoints)):
                 (x0, y0), (x1, y1) = o.waypoints[k - 1], o.waypoints[k]

@@ -14,6 +14,7 @@ import numpy as np
 
 from agvplan.errors import InputError
 from agvplan.grid import GridMap
+from agvplan.io.atomic import atomic_write_text
 
 __all__ = ["PASSABLE", "BLOCKED", "ScenRow", "read_movingai_map", "read_scen", "write_movingai_map"]
 
@@ -90,7 +91,7 @@ def write_movingai_map(grid: GridMap, path: str | Path) -> None:
     """Write ``grid`` as a MovingAI ``.map`` file (``.`` free, ``@`` blocked)."""
     lines = ["type octile", f"height {grid.height}", f"width {grid.width}", "map"]
     lines += ["".join("@" if b else "." for b in row) for row in grid.blocked]
-    Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+    atomic_write_text(path, "\n".join(lines) + "\n")
 
 
 @dataclass(frozen=True)
