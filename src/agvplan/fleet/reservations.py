@@ -47,17 +47,6 @@ def window_owner_ending(ws, we, wa, wc, c, t):  # pragma: no cover - compiled
 
 
 @nb.njit(cache=True)
-def window_owner_starting(ws, wa, wc, c, t):  # pragma: no cover - compiled
-    """Owner of the window at cell ``c`` that starts exactly at ``t`` (-1 if none)."""
-    for k in range(wc[c]):
-        if ws[c, k] == t:
-            return wa[c, k]
-        if ws[c, k] > t:
-            break
-    return -1
-
-
-@nb.njit(cache=True)
 def moving_agent(ws, we, wa, wc, u, v, t):  # pragma: no cover - compiled
     """The agent reserved to move ``u -> v`` during step ``(t, t+1)``, or -1."""
     b = window_owner_ending(ws, we, wa, wc, u, t)

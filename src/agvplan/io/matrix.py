@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from agvplan.errors import InputError
+from agvplan.io.atomic import atomic_write_text
 
 __all__ = ["parse_matrix_text", "read_npy", "read_image", "write_matrix_text"]
 
@@ -47,7 +48,7 @@ def parse_matrix_text(text: str, source: str = "<matrix>") -> np.ndarray:
 def write_matrix_text(blocked: np.ndarray, path: str | Path) -> None:
     """Write a boolean grid as a space-separated 0/1 matrix."""
     lines = [" ".join("1" if b else "0" for b in row) for row in np.asarray(blocked, dtype=bool)]
-    Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+    atomic_write_text(path, "\n".join(lines) + "\n")
 
 
 def read_npy(path: Path) -> np.ndarray:

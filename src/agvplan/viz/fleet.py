@@ -24,7 +24,7 @@ from agvplan.grid import GridMap  # noqa: E402
 from agvplan.io.atomic import atomic_path  # noqa: E402
 from agvplan.viz.plot import new_map_figure, plot_grid, save_figure  # noqa: E402
 
-__all__ = ["animate_fleet", "plot_terminal", "plot_schedule"]
+__all__ = ["animate_fleet", "plot_terminal"]
 
 Cell = tuple[int, int]
 
@@ -123,22 +123,6 @@ def animate_fleet(
         frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
                        duration=frame_ms, loop=0)
     return out
-
-
-def plot_schedule(
-    grid: GridMap, paths: Sequence[Sequence[Cell]], out: str | Path, *, title: str = ""
-) -> Path:
-    """A static figure of all timed paths (routes drawn, starts as circles, goals as stars)."""
-    fig, ax = new_map_figure(grid)
-    plot_grid(ax, grid)
-    colors = _colors(len(paths))
-    for i, p in enumerate(paths):
-        if p:
-            ax.plot([c[0] for c in p], [c[1] for c in p], "-", color=colors[i], linewidth=1.5)
-            ax.plot(*p[0], "o", color=colors[i])
-            ax.plot(*p[-1], "*", color=colors[i], markersize=10)
-    ax.set_title(title, fontsize=9)
-    return save_figure(fig, out)
 
 
 def plot_terminal(layout: Any, out: str | Path, paths: Sequence[Sequence[Cell]] = ()) -> Path:
