@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from agvplan.errors import InputError
-from agvplan.fleet.instance import AgentSpec, FleetInstance
+from agvplan.fleet.instance import AgentSpec, FleetInstance, make_instance
 from agvplan.fleet.reservations import INF, Reservations
 from agvplan.fleet.schedule import AgentSchedule, FleetResult, find_conflicts
 from agvplan.fleet.sipp import chain_schedule, sipp_leg, step_distances
@@ -506,7 +506,27 @@ def plan_fleet(
     FleetResult
         Schedules and metrics; ``.to_dict()`` is the schedule JSON.
     """
+    _warm_up()
     return _FleetPlanner(
         instance, method, planner, dict(planner_params or {}), reroute, margin, order, w_max,
         priority_swap, seed, reserve_starts, restarts,
     ).solve()
+
+
+_WARM = False
+
+
+def _warm_up() -> None:
+    """Load (or compile) the SIPP and reservation kernels once per process, so that
+    ``planning_time_s`` is planning time."""
+    global _WARM
+    if _WARM:
+        return
+    _WARM = True
+    tiny = GridMap(np.zeros((3, 3), dtype=bool), "warm-up", connectivity=4)
+    agents = [AgentSpec(id="a", start=(0, 0), goals=[(2, 0)]),
+              AgentSpec(id="b", start=(2, 0), goals=[(0, 0)])]
+    inst = make_instance(tiny, agents, "warm-up")
+    for method in ("sipp", "itw"):
+        _FleetPlanner(inst, method, "iaca-adpa", {"ants": 2, "iterations": 2}, "sipp", 0,
+                      ORDERS[0], None, False, 0).solve()
