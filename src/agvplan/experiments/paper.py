@@ -685,11 +685,16 @@ def _ablation_lines(res: PaperResults) -> list[str]:
     # plain-words effects: per family and map, the variant that moves the mean gap most
     lines.append("")
     base = {(s["map"], s["variant"]): s for s in res.ablation_summary}
+
+    def family(s: dict[str, Any]) -> str:
+        # "iaca-adpa + change" runs on the IMPROVED planner but is compared with IACA-ADPA
+        return PROPOSED if s["variant"].startswith(f"{PROPOSED} + ") else s["algorithm"]
+
     for fam in (PROPOSED, IMPROVED):
         for m in res.config.ablation_maps:
             ref = base.get((m, fam))
             others = [s for s in res.ablation_summary
-                      if s["map"] == m and s["algorithm"] == fam and s["variant"] != fam]
+                      if s["map"] == m and family(s) == fam and s["variant"] != fam]
             if ref is None or not others or ref["mean_gap"] is None:
                 continue
             def delta(s: dict[str, Any], ref: dict[str, Any] = ref) -> float:
