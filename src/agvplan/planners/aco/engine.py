@@ -146,25 +146,33 @@ def _remove_loops(path, n, pos):  # pragma: no cover - compiled
 
 
 @nb.njit(cache=True)
-def _shortcut_corners(path, n, nbr, width, pos):  # pragma: no cover - compiled
+def _shortcut_corners(path, pdir, n, nbr, pos, scratch, scratch_dir):  # pragma: no cover
     """Greedy corner shortcuts on the ant's own path: from each node jump to the farthest later
-    node that is a legal king move away. Strictly shortens any detour; returns the new length."""
-    buf = path[:n].copy()
+    node that is a legal king move away. Strictly shortens any detour. ``pdir`` (the move into
+    each node) is kept up to date; returns the new node count. ``pos`` must be all -1 on entry
+    and is left so; ``scratch``/``scratch_dir`` are work buffers of at least ``n``."""
+    buf = scratch[:n]  # views of preallocated memory: no allocation per ant
+    bdir = scratch_dir[:n]
+    buf[:] = path[:n]
+    bdir[:] = pdir[:n]
     for k in range(n):
         pos[buf[k]] = k
     out = 0
     k = 0
     while k < n - 1:
-        c = buf[k]
-        path[out] = c
+        path[out] = buf[k]
         out += 1
         best = k + 1
+        best_d = bdir[k + 1]
+        c = buf[k]
         for d in range(8):
             v = nbr[c, d]
             if v >= 0:
-                p = pos[v]
-                if p > best:
-                    best = p
+                q = pos[v]
+                if q > best:
+                    best = q
+                    best_d = d
+        pdir[out] = best_d
         k = best
     path[out] = buf[n - 1]
     out += 1
@@ -288,7 +296,9 @@ def _taut_pass(path, n, nbr, width, costs, eight, pos):  # pragma: no cover - co
 def smooth(path, n, nbr, width, costs, eight, pos):  # pragma: no cover - compiled
     """Greedy shortcuts of ``path[:n]`` in place: corner shortcuts, then two-segment taut
     shortcuts until nothing improves. Returns the new node count (``pos``: all -1, n_cells)."""
-    n = _shortcut_corners(path, n, nbr, width, pos)
+    pdir = np.zeros(n, np.int64)
+    _fill_dirs(path, n, width, pdir)
+    n = _shortcut_corners(path, pdir, n, nbr, pos, np.empty(n, np.int64), np.empty(n, np.int64))
     for _ in range(4):
         n, improved = _taut_pass(path, n, nbr, width, costs, eight, pos)
         if not improved:
@@ -534,6 +544,8 @@ def run_colony(
     cap = n_cells + 2
     path = np.empty(cap, np.int64)
     pdir = np.zeros(cap, np.int64)
+    scratch = np.empty(cap, np.int64)
+    scratch_dir = np.empty(cap, np.int64)
     branch = np.empty(cap, np.int64)
     ab_c = np.empty(budget + 1, np.int64)
     ab_d = np.empty(budget + 1, np.int64)
@@ -721,12 +733,13 @@ def run_colony(
             n = p + 1
             changed = False
             if shortcut_ants:
-                n2 = _shortcut_corners(path, n, nbr, width, pos)
-                changed = n2 != n
-                n = n2
+                n2 = _shortcut_corners(path, pdir, n, nbr, pos, scratch, scratch_dir)
+                if n2 != n:
+                    n = n2
+                    L = 0.0
+                    for q in range(1, n):
+                        L += costs[pdir[q]]
             if elbow and n >= 3 and rng.random() < p_mut:
-                if changed:
-                    _fill_dirs(path, n, width, pdir)
                 # running maxima including this ant, so that F is defined for it
                 fw[0], fw[1], fw[2] = wL, wB, wE
                 worst[0] = max(L_wst, L)
