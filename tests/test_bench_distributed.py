@@ -93,18 +93,6 @@ def shared_env(monkeypatch: pytest.MonkeyPatch) -> Path:
     return root
 
 
-def _trimmed_quick(tmp_path: Path) -> Path:
-    """quick.yaml with two seeds and smaller colonies (the same maps, pairs and planners)."""
-    spec = yaml.safe_load((SPECS / "quick.yaml").read_text())
-    spec["seeds"] = 2
-    for alg in spec["algorithms"]:
-        if alg["name"] != "astar":
-            alg["params"] = {"ants": 12, "iterations": 15}
-    p = tmp_path / "quick_trimmed.yaml"
-    p.write_text(yaml.safe_dump(spec))
-    return p
-
-
 def _stripped(out: Path) -> list[dict]:
     with Store(out, create=False) as s:
         return [{k: v for k, v in r.items() if k not in IGNORE} for r in s.rows()]
@@ -153,7 +141,7 @@ def test_real_distributed_run(tmp_path: Path, spawn, shared_env: Path) -> None:
     with Client(address, timeout="30s") as client:
         client.wait_for_workers(2, timeout=90)
 
-    spec = _trimmed_quick(tmp_path)
+    spec = SPECS / "quick.yaml"  # the ready-made spec itself, as issue 6 asks
     out = tmp_path / "dist"
     with pytest.raises(SystemExit) as exc:
         main(["bench", str(spec), "--out", str(out), "--scheduler", address, "-q"])
