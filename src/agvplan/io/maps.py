@@ -8,6 +8,7 @@ from agvplan.errors import InputError
 from agvplan.grid import GridMap
 from agvplan.io.matrix import parse_matrix_text, read_image, read_npy
 from agvplan.io.movingai import parse_movingai_map
+from agvplan.io.textfile import read_text_file
 
 __all__ = ["load_map"]
 
@@ -40,10 +41,7 @@ def load_map(path: str | Path, *, connectivity: int = 8, corner_cutting: bool = 
         return GridMap(read_npy(p), p.stem, **moves)
     if suffix in (".png", ".bmp", ".gif", ".pgm", ".pbm", ".tif", ".tiff"):
         return GridMap(read_image(p), p.stem, **moves)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise InputError(f"{p}: not a text map file") from None
+    text = read_text_file(p, "map")
     if not text.strip():
         raise InputError(f"{p}: empty map file")
     first = text.lstrip().split(None, 1)[0].lower()

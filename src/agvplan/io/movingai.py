@@ -15,22 +15,12 @@ import numpy as np
 from agvplan.errors import InputError
 from agvplan.grid import GridMap
 from agvplan.io.atomic import atomic_write_text
+from agvplan.io.textfile import read_text_file
 
 __all__ = ["PASSABLE", "BLOCKED", "ScenRow", "read_movingai_map", "read_scen", "write_movingai_map"]
 
 PASSABLE = frozenset(".GS")
 BLOCKED = frozenset("@OTW")
-
-
-def _read_text(path: Path) -> str:
-    try:
-        return path.read_text(encoding="utf-8", errors="strict")
-    except FileNotFoundError:
-        raise InputError(f"map file not found: {path}") from None
-    except IsADirectoryError:
-        raise InputError(f"map path is a directory: {path}") from None
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: not a text file") from None
 
 
 def parse_movingai_map(text: str, source: str = "<map>") -> np.ndarray:
@@ -83,7 +73,7 @@ def parse_movingai_map(text: str, source: str = "<map>") -> np.ndarray:
 def read_movingai_map(path: str | Path, **moves: object) -> GridMap:
     """Read a MovingAI ``.map`` file. Keyword arguments set the move model (see :class:`GridMap`)."""
     path = Path(path)
-    blocked = parse_movingai_map(_read_text(path), str(path))
+    blocked = parse_movingai_map(read_text_file(path, "map"), str(path))
     return GridMap(blocked, path.stem, **moves)  # type: ignore[arg-type]
 
 
@@ -111,12 +101,7 @@ class ScenRow:
 def read_scen(path: str | Path) -> list[ScenRow]:
     """Read a MovingAI ``.scen`` file (``version 1`` or ``version 1.0``)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"scen file not found: {path}") from None
-    except (IsADirectoryError, UnicodeDecodeError):
-        raise InputError(f"{path}: not a readable scen file") from None
+    text = read_text_file(path, "scen")
     lines = text.splitlines()
     if not lines or not lines[0].strip().lower().startswith("version"):
         raise InputError(f"{path}:1: expected a 'version 1' line")

@@ -8,6 +8,7 @@ from typing import Any
 import yaml
 
 from agvplan.errors import InputError
+from agvplan.io.textfile import read_text_file
 
 __all__ = ["read_yaml_mapping"]
 
@@ -18,14 +19,7 @@ def read_yaml_mapping(path: str | Path, what: str) -> dict[str, Any]:
     ``what`` names the kind of file in the messages (``"scenario"``, ``"fleet"``, ``"spec"``).
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{what} file not found: {p}") from None
-    except IsADirectoryError:
-        raise InputError(f"{what} path is a directory: {p}") from None
-    except UnicodeDecodeError:
-        raise InputError(f"{p}: not a text file") from None
+    text = read_text_file(p, what)
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
