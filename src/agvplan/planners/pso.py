@@ -119,6 +119,17 @@ def _line(buf, n, x0, y0, x1, y1, eight):  # pragma: no cover - compiled
     return n
 
 
+@nb.njit(cache=True, inline="always")
+def _waypoint(xv, i, m, ox, oy, tx, ty, xlo, xhi, ylo, yhi):  # pragma: no cover - compiled
+    """Waypoint ``i`` of particle ``xv`` (SPEC 7.4): rounded, offset and clamped to the bounds;
+    index ``m`` is the target itself."""
+    if i == m:
+        return tx, ty
+    qx = ox + int(math.floor(xv[2 * i] + 0.5))
+    qy = oy + int(math.floor(xv[2 * i + 1] + 0.5))
+    return min(max(qx, xlo), xhi), min(max(qy, ylo), yhi)
+
+
 @nb.njit(cache=True)
 def _decode(xv, ox, oy, sx, sy, tx, ty, xlo, xhi, ylo, yhi, eight, buf):  # pragma: no cover
     m = xv.shape[0] // 2
@@ -128,14 +139,7 @@ def _decode(xv, ox, oy, sx, sy, tx, ty, xlo, xhi, ylo, yhi, eight, buf):  # prag
     px = sx
     py = sy
     for i in range(m + 1):
-        if i < m:
-            qx = ox + int(math.floor(xv[2 * i] + 0.5))
-            qy = oy + int(math.floor(xv[2 * i + 1] + 0.5))
-            qx = min(max(qx, xlo), xhi)
-            qy = min(max(qy, ylo), yhi)
-        else:
-            qx = tx
-            qy = ty
+        qx, qy = _waypoint(xv, i, m, ox, oy, tx, ty, xlo, xhi, ylo, yhi)
         if qx == px and qy == py:
             continue
         n = _line(buf, n, px, py, qx, qy, eight)
@@ -241,14 +245,7 @@ def _greedy_decode(xv, ox, oy, sx, sy, tx, ty, xlo, xhi, ylo, yhi, nbr, width, b
     cy = sy
     cap = buf.shape[0]
     for i in range(m + 1):
-        if i < m:
-            qx = ox + int(math.floor(xv[2 * i] + 0.5))
-            qy = oy + int(math.floor(xv[2 * i + 1] + 0.5))
-            qx = min(max(qx, xlo), xhi)
-            qy = min(max(qy, ylo), yhi)
-        else:
-            qx = tx
-            qy = ty
+        qx, qy = _waypoint(xv, i, m, ox, oy, tx, ty, xlo, xhi, ylo, yhi)
         for _ in range(cap):
             if cx == qx and cy == qy:
                 break
