@@ -25,6 +25,17 @@ from agvplan.planners._heap import heap_pop, heap_push_grow
 __all__ = ["step_distances", "sipp_leg", "chain_schedule", "LegResult"]
 
 
+@nb.njit(cache=True, inline="always")
+def _earliest_entry(ws, we, wa, wc, width, c, c2, t, hi, lo2, hi2):  # pragma: no cover
+    """Earliest arrival at ``c2`` in its safe gap ``[lo2, hi2]`` when leaving ``c`` at a time in
+    ``[t, hi]`` without a swap or diagonal-crossing conflict (SPEC 8.2); -1 if there is none."""
+    arr = max(t + 1, lo2)
+    last = min(hi + 1, hi2)
+    while arr <= last and edge_conflict(ws, we, wa, wc, width, c, c2, arr - 1) != 0:
+        arr += 1
+    return arr if arr <= last else -1
+
+
 @nb.njit(cache=True)
 def _bfs(nbr, goal):  # pragma: no cover - compiled
     n = nbr.shape[0]
@@ -125,11 +136,8 @@ def _sipp_kernel(nbr, ws, we, wa, wc, width, delta, start, t_from, t0, goal, ser
                 s2 = off[c2] + j2
                 if closed[s2]:
                     continue
-                arr = max(t + 1, lo2)
-                last = min(hi + 1, hi2)
-                while arr <= last and edge_conflict(ws, we, wa, wc, width, c, c2, arr - 1) != 0:
-                    arr += 1
-                if arr > last:
+                arr = _earliest_entry(ws, we, wa, wc, width, c, c2, t, hi, lo2, hi2)
+                if arr < 0:
                     continue
                 if arr < g[s2]:
                     g[s2] = arr
@@ -211,11 +219,8 @@ def _chain_kernel(chain, min_wait, ws, we, wa, wc, width, delta, t_from, t0):  #
             s2 = off[k + 1] + j2
             if closed[s2]:
                 continue
-            arr = max(tdep + 1, lo2)
-            last = min(hi + 1, hi2)
-            while arr <= last and edge_conflict(ws, we, wa, wc, width, c, c2, arr - 1) != 0:
-                arr += 1
-            if arr > last:
+            arr = _earliest_entry(ws, we, wa, wc, width, c, c2, tdep, hi, lo2, hi2)
+            if arr < 0:
                 continue
             if arr < g[s2]:
                 g[s2] = arr
