@@ -52,3 +52,19 @@ def test_improved_colony_finds_the_optimum_on_classic_seed_0() -> None:
     result = agvplan.plan(grid, start, goal, "iaca-adpa+", seed=0)
     assert optimum == pytest.approx(37.0710678, abs=1e-6)  # grid20/README.md
     assert result.length == pytest.approx(optimum, abs=1e-9)
+
+
+@pytest.mark.parametrize("bad", [{"ants": True}, {"ants": "5"}, {"iterations": False}])
+def test_numbers_must_be_numbers(bad) -> None:
+    grid = agvplan.builtin_map("classic")
+    with pytest.raises(agvplan.InputError, match="expected a number"):
+        agvplan.plan(grid, (0, 1), (18, 19), "iaca-adpa", **bad)
+
+
+def test_numpy_scalars_are_numbers() -> None:
+    import numpy as np
+
+    grid = agvplan.builtin_map("classic")
+    a = agvplan.plan(grid, (0, 1), (18, 19), "taca", ants=np.int64(10), iterations=np.int32(5))
+    b = agvplan.plan(grid, (0, 1), (18, 19), "taca", ants=10, iterations=5)
+    assert a.path == b.path and a.params == b.params

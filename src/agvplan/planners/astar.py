@@ -12,11 +12,10 @@ import time
 
 import numba as nb
 import numpy as np
-from pydantic import BaseModel, ConfigDict
 
 from agvplan.grid import DIR_COSTS, DIRECTIONS, GridMap
 from agvplan.planners._heap import heap_pop, heap_push
-from agvplan.planners.base import Planner, register
+from agvplan.planners.base import Planner, PlannerParams, register
 from agvplan.result import PlanResult, Status
 
 __all__ = ["AStar", "astar", "shortest_length"]
@@ -106,10 +105,8 @@ def shortest_length(grid: GridMap, start: tuple[int, int], goal: tuple[int, int]
     return astar(grid, start, goal)[1]
 
 
-class AStarParams(BaseModel):
+class AStarParams(PlannerParams):
     """A* has no parameters."""
-
-    model_config = ConfigDict(extra="forbid")
 
 
 @register

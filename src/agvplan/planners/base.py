@@ -10,19 +10,43 @@ same fields the same way.
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar
+from typing import Any, ClassVar, get_args
 
 import numpy as np
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel, ConfigDict, ValidationError, ValidationInfo, field_validator
 
 from agvplan import metrics
 from agvplan.errors import InputError
 from agvplan.grid import GridMap
 from agvplan.result import PlanResult, Status
 
-__all__ = ["Planner", "algorithms", "get_planner", "make_planner", "register", "registry"]
+__all__ = ["Planner", "PlannerParams", "algorithms", "get_planner", "make_planner", "register", "registry"]
 
 _REGISTRY: dict[str, type[Planner]] = {}
+
+
+class PlannerParams(BaseModel):
+    """Base of every planner's parameter model: unknown names are errors, and numbers must be
+    numbers (``True`` is not an ant count, ``"5"`` not an iteration budget; numpy scalars are
+    accepted as the numbers they are)."""
+
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _numbers_are_numbers(cls, value: Any, info: ValidationInfo) -> Any:
+        if isinstance(value, np.generic):
+            value = value.item()
+        field = cls.model_fields.get(info.field_name or "")
+        if field is None:
+            return value
+        kinds = get_args(field.annotation) or (field.annotation,)
+        numeric = any(k in (int, float) for k in kinds)
+        if numeric and isinstance(value, bool) and bool not in kinds:
+            raise ValueError("expected a number, not a boolean")
+        if numeric and isinstance(value, str) and str not in kinds:
+            raise ValueError("expected a number, not a string")
+        return value
 
 
 def register(cls: type[Planner]) -> type[Planner]:

@@ -23,11 +23,11 @@ from typing import Literal
 
 import numba as nb
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
 from agvplan import metrics
 from agvplan.grid import GridMap
-from agvplan.planners.base import Planner, register
+from agvplan.planners.base import Planner, PlannerParams, register
 from agvplan.result import PlanResult, Status
 
 __all__ = [
@@ -299,10 +299,9 @@ def _evaluate_greedy(X, ox, oy, sx, sy, tx, ty, xlo, xhi, ylo, yhi, nbr, width, 
 
 
 # --------------------------------------------------------------------------- the swarm
-class PSOParams(BaseModel):
+class PSOParams(PlannerParams):
     """Parameters of the PSO local planner (SPEC 7.4 defaults)."""
 
-    model_config = ConfigDict(extra="forbid")
 
     particles: int = Field(30, ge=1, le=10000, description="swarm size")
     iterations: int = Field(50, ge=0, le=100000, description="PSO iterations")

@@ -9,21 +9,19 @@ import time
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
 from agvplan import metrics
 from agvplan.grid import DIR_COSTS, DIRECTIONS, GridMap
 from agvplan.planners.aco import engine
-from agvplan.planners.base import Planner
+from agvplan.planners.base import Planner, PlannerParams
 from agvplan.result import PlanResult, Status
 
 __all__ = ["Colony", "ColonyParams", "heuristic_table"]
 
 
-class ColonyParams(BaseModel):
+class ColonyParams(PlannerParams):
     """Options every colony shares (SPEC 2-3)."""
-
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
 
     ants: int = Field(100, ge=1, le=100_000, description="K, ants per iteration")
     iterations: int = Field(150, ge=1, le=100_000, description="I_N(max), iterations")
