@@ -2,10 +2,10 @@
 
 Exit codes of ``fleet``: 0 every AGV has a conflict-free schedule (and, with ``--execute``, the
 run finished without collision and every AGV arrived), 1 otherwise (failures are listed), 2 bad
-input. ``--execute --local order`` (the default: it never deadlocks on a conflict-free schedule
-and costs the least delay) keeps the schedule's order of cell visits; ``--local window`` lets
-every AGV avoid the others with its scroll window (collision-free by construction, but it can
-deadlock in dense fleets; such AGVs are listed).
+input. ``--execute`` (``--local window``, the default, as issue 5 asks) lets every AGV avoid the
+others with its scroll window and PSO (collision-free by construction; in very dense fleets an AGV
+can end stuck, and is then listed); ``--local order`` keeps the schedule's order of cell visits
+(never stuck on a conflict-free schedule, least delay).
 """
 
 from __future__ import annotations
@@ -110,9 +110,10 @@ def fleet_command(
     execute: Annotated[bool, typer.Option("--execute", help="run the schedule")] = False,
     delay_prob: Annotated[float, typer.Option(help="random delay probability (--execute)")] = 0.0,
     local: Annotated[
-        str, typer.Option("--local", help="execution: order (planned visit order) | window "
-                          "(scroll window + PSO against the other AGVs)")
-    ] = "order",
+        str | None, typer.Option("--local", help="execution: window (default: every AGV avoids "
+                                 "the others with its scroll window + PSO) | order (keep the "
+                                 "planned order of cell visits: least delay, never stuck)")
+    ] = None,
 ) -> None:
     """Plan many AGVs on one map (ITW, SIPP, or independently) and write the schedule."""
     from agvplan.cli.core import parse_set
@@ -123,10 +124,11 @@ def fleet_command(
         raise InputError(f"--connectivity must be 4 or 8, got {connectivity}")
     if not 0.0 <= delay_prob < 1.0:
         raise InputError(f"--delay-prob must be in [0, 1), got {delay_prob}")
+    if not execute and (delay_prob != 0.0 or local is not None):
+        raise InputError("--delay-prob and --local only apply with --execute")
+    local = local or "window"
     if local not in ("order", "window"):
         raise InputError(f"--local must be 'window' or 'order', got {local!r}")
-    if not execute and (delay_prob != 0.0 or local != "order"):
-        raise InputError("--delay-prob and --local only apply with --execute")
     _check_out(json_out, ".json", "--json")
     _check_out(gif, ".gif", "--gif")
     inst = _instance(target, scen, agents, connectivity)
