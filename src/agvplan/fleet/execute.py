@@ -31,6 +31,7 @@ The metrics report how much the delays cost against the plan.
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -91,31 +92,35 @@ def _safe(a: Cell, c: Cell, taken: set, danger: set, moves: list) -> bool:
 
 
 def count_collisions(paths: Sequence[Sequence[Cell | None]]) -> int:
-    """Vertex, swap and crossing collisions among trajectories (``None`` = absent)."""
+    """Vertex, swap and crossing collisions among trajectories (``None`` = absent).
+
+    Per step: vertex collisions from a cell count, swaps and diagonal crossings from a table of
+    the step's moves, so the cost grows with agents x steps, not with its square."""
     horizon = max((len(p) for p in paths), default=0)
 
     def at(p, t):
         return p[min(t, len(p) - 1)] if p else None
 
     n = 0
+    crossings = 0
     for t in range(horizon):
         pos = [at(p, t) for p in paths]
-        nxt = [at(p, t + 1) for p in paths]
-        seen: dict[Cell, int] = {}
-        for c in pos:
-            if c is not None:
-                seen[c] = seen.get(c, 0) + 1
+        seen = Counter(c for c in pos if c is not None)
         n += sum(k - 1 for k in seen.values() if k > 1)
-        for i in range(len(paths)):
-            for j in range(i + 1, len(paths)):
-                a0, a1, b0, b1 = pos[i], nxt[i], pos[j], nxt[j]
-                if None in (a0, a1, b0, b1) or t + 1 >= horizon:
-                    continue
-                if a0 != a1 and (a0, a1) == (b1, b0):
-                    n += 1
-                elif _crosses(a0, a1, b0, b1):
-                    n += 1
-    return n
+        if t + 1 >= horizon:
+            continue
+        moves: Counter = Counter()
+        for p, a0 in zip(paths, pos, strict=True):
+            a1 = at(p, t + 1)
+            if a0 is not None and a1 is not None and a0 != a1:
+                moves[(a0, a1)] += 1
+        for (u, v), k in moves.items():
+            if u < v:
+                n += k * moves.get((v, u), 0)  # head-on on one road section
+            if u[0] != v[0] and u[1] != v[1]:  # the other diagonal of the same 2x2 block
+                c1, c2 = (v[0], u[1]), (u[0], v[1])
+                crossings += k * (moves.get((c1, c2), 0) + moves.get((c2, c1), 0))
+    return n + crossings // 2  # each crossing was seen from both of its diagonals
 
 
 def _execute_order(
