@@ -19,3 +19,11 @@ def shared_data() -> Path:
             "or the environment variable AGVPLAN_SHARED_DATA"
         )
     return root
+
+
+@pytest.fixture
+def shared_env(shared_data: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """The shared data folder, also exported as ``$AGVPLAN_SHARED_DATA`` (benchmark specs name
+    their maps through it)."""
+    monkeypatch.setenv("AGVPLAN_SHARED_DATA", str(shared_data))
+    return shared_data

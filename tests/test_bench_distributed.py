@@ -25,7 +25,6 @@ from agvplan.bench.runner import run_experiment
 from agvplan.bench.spec import load_spec
 from agvplan.bench.store import Store
 from agvplan.cli import main
-from oracles import shared_data_dir
 
 SPECS = Path(__file__).resolve().parents[1] / "benchmarks" / "specs"
 IGNORE = {"runtime_s", "wall_s", "worker", "finished_at"}
@@ -82,15 +81,6 @@ def spawn() -> Iterator:
             p.wait(timeout=5)
         except subprocess.TimeoutExpired:
             pass
-
-
-@pytest.fixture
-def shared_env(monkeypatch: pytest.MonkeyPatch) -> Path:
-    root = shared_data_dir()
-    if root is None:
-        pytest.skip("shared data folder not found (../shared/data or $AGVPLAN_SHARED_DATA)")
-    monkeypatch.setenv("AGVPLAN_SHARED_DATA", str(root))
-    return root
 
 
 def _stripped(out: Path) -> list[dict]:

@@ -19,18 +19,9 @@ from agvplan.bench.spec import load_spec, map_hash, random_pairs, run_key
 from agvplan.cli import main
 from agvplan.errors import InputError
 from agvplan.io.maps import load_map
-from oracles import free, read_movingai, shared_data_dir, shortest
+from oracles import free, read_movingai, shortest
 
 SPECS = Path(__file__).resolve().parents[1] / "benchmarks" / "specs"
-
-
-@pytest.fixture
-def shared_env(monkeypatch: pytest.MonkeyPatch) -> Path:
-    root = shared_data_dir()
-    if root is None:
-        pytest.skip("shared data folder not found (../shared/data or $AGVPLAN_SHARED_DATA)")
-    monkeypatch.setenv("AGVPLAN_SHARED_DATA", str(root))
-    return root
 
 
 def _write(tmp_path: Path, spec: dict, name: str = "spec.yaml") -> Path:

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 import agvplan
-from agvplan.cli import main
+from cli_run import run_cli as run
 
 SQRT2 = math.sqrt(2.0)
 
@@ -35,18 +35,6 @@ FAST = ["--ants", "10", "--iterations", "10"]
 
 
 # ----------------------------------------------------------------------------- helpers
-def run(argv: list[str], capsys) -> tuple[int, str, str]:
-    """Run the CLI in-process; return (exit code, stdout, stderr)."""
-    capsys.readouterr()
-    try:
-        main([str(a) for a in argv])
-        code = 0
-    except SystemExit as exc:
-        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
 def run_sub(argv: list[str], **kw) -> subprocess.CompletedProcess:
     """Run the CLI as a separate process (the real 'no traceback' check)."""
     cmd = [sys.executable, "-c", "from agvplan.cli import main; main()", *map(str, argv)]

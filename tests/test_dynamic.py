@@ -10,12 +10,12 @@ import pytest
 import yaml
 
 import agvplan
-from agvplan.cli import main
 from agvplan.dynamic import EVENT_KINDS, TRAJECTORY_KEYS, Obstacle, simulate
 from agvplan.dynamic.scenario import load_scenario, parse_scenario
 from agvplan.dynamic.window import classify, edge_conflict
 from agvplan.grid import GridMap
 from agvplan.planners.pso import PSOParams
+from cli_run import run_cli as _cli
 from dynamic_oracle import conflict, legal, obstacle_positions
 
 
@@ -204,13 +204,6 @@ def _write(tmp_path: Path, name: str, doc) -> Path:
     p = tmp_path / f"{name}.yaml"
     p.write_text(doc if isinstance(doc, str) else yaml.safe_dump(doc), encoding="utf-8")
     return p
-
-
-def _cli(args, capsys) -> tuple[int, str, str]:
-    with pytest.raises(SystemExit) as exc:
-        main(args)
-    out, err = capsys.readouterr()
-    return int(exc.value.code or 0), out, err
 
 
 BASE = {"builtin": "classic", "agv": {"start": [0, 1], "goal": [18, 19]},

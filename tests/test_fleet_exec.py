@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agvplan.cli import main
 from agvplan.errors import InputError
 from agvplan.fleet import AgentSpec, load_fleet_yaml, load_scen_instance, make_instance, plan_fleet
 from agvplan.fleet.execute import execute_schedule
 from agvplan.fleet.terminal import make_tasks, make_terminal, terminal_instance
 from agvplan.grid import GridMap
 from agvplan.io.movingai import read_movingai_map
+from cli_run import run_cli
 from fleet_validator import validate
 from oracles import require_shared
 
@@ -186,17 +186,10 @@ def test_terminal_tasks_and_plan():
 
 
 # --------------------------------------------------------------------------------- CLI
-def run(argv, capsys):
-    with pytest.raises(SystemExit) as e:
-        main(argv)
-    out = capsys.readouterr()
-    return e.value.code, out.out, out.err
-
-
 def test_cli_fleet_scen_json_execute(tmp_path, capsys):
     d = require_shared() / "movingai" / "mapf" / "room-32-32-4"
     out = tmp_path / "s.json"
-    code, text, err = run([
+    code, text, err = run_cli([
         "fleet", str(d / "room-32-32-4.map"), "--scen", str(d / "room-32-32-4-random-1.scen"),
         "--agents", "20", "--method", "sipp", "--json", str(out), "--execute",
         "--delay-prob", "0.2",
@@ -214,13 +207,13 @@ def test_cli_fleet_scen_json_execute(tmp_path, capsys):
 def test_cli_fleet_yaml_independent_and_gif(tmp_path, capsys):
     y = EXAMPLES / "classic_4agvs.yaml"
     gif = tmp_path / "f.gif"
-    code, text, _ = run(["fleet", str(y), "--method", "itw", "--set", "ants=20",
+    code, text, _ = run_cli(["fleet", str(y), "--method", "itw", "--set", "ants=20",
                          "--set", "iterations=20", "--gif", str(gif)], capsys)
     assert code == 0 and gif.stat().st_size > 0
     from PIL import Image
 
     assert Image.open(gif).n_frames > 5
-    code, text, _ = run(["fleet", str(y), "--method", "independent", "--set", "ants=20",
+    code, text, _ = run_cli(["fleet", str(y), "--method", "independent", "--set", "ants=20",
                          "--set", "iterations=20"], capsys)
     assert code in (0, 1) and "conflicts found" in text
 
@@ -239,7 +232,7 @@ def test_cli_fleet_yaml_independent_and_gif(tmp_path, capsys):
 )
 def test_cli_bad_input_one_line(extra, needle, capsys):
     d = require_shared() / "movingai" / "mapf" / "random-32-32-10"
-    code, _, err = run(["fleet", str(d / "random-32-32-10.map"), "--scen",
+    code, _, err = run_cli(["fleet", str(d / "random-32-32-10.map"), "--scen",
                         str(d / "random-32-32-10-random-1.scen"), *extra], capsys)
     assert code == 2
     assert err.startswith("agvplan: error:") and needle in err and err.count("\n") == 1
@@ -249,15 +242,15 @@ def test_cli_bad_yaml(tmp_path, capsys):
     f = tmp_path / "f.yaml"
     f.write_text("map: classic\nagvs:\n  - {id: a, start: [0, 1], goals: [[4, 4]]}\n"
                  "  - {id: b, start: [0, 1], goals: [[3, 4]]}\n")
-    code, _, err = run(["fleet", str(f)], capsys)
+    code, _, err = run_cli(["fleet", str(f)], capsys)
     assert code == 2 and "same start" in err
-    code, _, err = run(["fleet", str(f), "--scen", "x.scen"], capsys)
+    code, _, err = run_cli(["fleet", str(f), "--scen", "x.scen"], capsys)
     assert code == 2
 
 
 def test_cli_terminal(tmp_path, capsys):
     out = tmp_path / "term"
-    code, text, err = run(["terminal", "--cranes", "2", "--blocks", "3", "--agvs", "4",
+    code, text, err = run_cli(["terminal", "--cranes", "2", "--blocks", "3", "--agvs", "4",
                            "--tasks", "6", "--out", str(out), "--set", "ants=20",
                            "--set", "iterations=20"], capsys)
     assert code == 0, err

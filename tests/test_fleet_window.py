@@ -12,12 +12,12 @@ import json
 import numpy as np
 import pytest
 
-from agvplan.cli import main
 from agvplan.errors import InputError
 from agvplan.fleet import AgentSpec, load_scen_instance, make_instance, plan_fleet
 from agvplan.fleet.execute import _safety_commit, execute_schedule
 from agvplan.fleet.terminal import make_tasks, make_terminal, terminal_instance
 from agvplan.grid import GridMap
+from cli_run import run_cli
 from fleet_validator import validate
 from oracles import require_shared
 
@@ -228,26 +228,19 @@ def test_bad_options():
 
 
 # ------------------------------------------------------------------------- CLI
-def run(argv, capsys):
-    with pytest.raises(SystemExit) as e:
-        main(argv)
-    out = capsys.readouterr()
-    return e.value.code, out.out, out.err
-
-
 def test_cli_execute_window(tmp_path, capsys):
     d = require_shared() / "movingai" / "mapf" / "random-32-32-10"
     out = tmp_path / "s.json"
     base = ["fleet", str(d / "random-32-32-10.map"), "--scen",
             str(d / "random-32-32-10-random-1.scen"), "--agents", "15", "--method", "sipp"]
-    code, text, err = run([*base, "--json", str(out), "--execute", "--local", "window",
+    code, text, err = run_cli([*base, "--json", str(out), "--execute", "--local", "window",
                            "--delay-prob", "0.2"], capsys)
     assert code == 0, err
     ex = json.loads(out.read_text())["metrics"]["execution"]
     assert ex["local"] == "window" and ex["collisions"] == 0 and ex["completed"] == 15
     assert set(ex["events"]) == set(KINDS)
     assert "execution: window mode" in text and "window events" in text
-    code, _, err = run([*base, "--execute", "--local", "pso"], capsys)
+    code, _, err = run_cli([*base, "--execute", "--local", "pso"], capsys)
     assert code == 2 and err.startswith("agvplan: error:") and "--local" in err
     assert err.count("\n") == 1
 
