@@ -17,6 +17,9 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from agvplan.grid import DIRECTIONS
+from agvplan.planners.aco.vecmath import exp_into, log_into
+
 __all__ = ["IOPT", "FOPT", "run_colony", "smooth"]
 
 # Integer options (index into ``iopt``).
@@ -73,6 +76,8 @@ FOPT = {
 }
 
 _SQRT2 = np.sqrt(2.0)
+_OFF_X = np.array([dx for dx, _ in DIRECTIONS], dtype=np.int64)
+_OFF_Y = np.array([dy for _, dy in DIRECTIONS], dtype=np.int64)
 
 
 # ---------------------------------------------------------------------------------- path helpers
@@ -408,11 +413,10 @@ def _fill_dirs(path, n, width, pdir):  # pragma: no cover - compiled
 def _deposit(delta, nbr, path, pdir, n, amount, directed):  # pragma: no cover - compiled
     """Add ``amount`` to every edge of ``path[:n]`` (and the reverse edges unless directed)."""
     for k in range(1, n):
-        c = path[k - 1]
         d = pdir[k]
-        delta[c * 8 + d] += amount
+        delta[np.uint64(path[k - 1] * 8 + d)] += amount  # unsigned: no wrap-around code
         if not directed:
-            delta[path[k] * 8 + ((d + 4) & 7)] += amount
+            delta[np.uint64(path[k] * 8 + ((d + 4) & 7))] += amount
 
 
 @nb.njit(cache=True, inline="always")
@@ -432,6 +436,77 @@ def _turns(pdir, n):  # pragma: no cover - compiled
 
 
 # ---------------------------------------------------------------------------------- the kernel
+
+@nb.njit(cache=True)
+def _fallback_pick(i, vpad, mask, visited, ant_id, offs, total, rng):  # pragma: no cover
+    """The rare cases of :func:`_roulette8`: all candidate weights 0 (uniform choice) or the
+    draw rounded onto the total (the last candidate, as a sequential wheel would give)."""
+    last = -1
+    nc = 0
+    for d in range(8):
+        if (mask >> d) & 1 and visited[i + vpad + offs[d]] != ant_id:
+            last = d
+            nc += 1
+    if total > 0.0:
+        return last
+    pick = int(rng.random() * nc)
+    for d in range(8):
+        if (mask >> d) & 1 and visited[i + vpad + offs[d]] != ant_id:
+            if pick == 0:
+                return d
+            pick -= 1
+    return last
+
+
+@nb.njit(cache=True, inline="always")
+def _roulette8(i, vb, mask, visited, ant_id, w, o0, o1, o2, o3, o4, o5, o6, o7, u):
+    """Eq. 2 roulette over the 8 directions of cell ``i`` at once (no loop).
+
+    A direction ``d`` is a candidate when its bit is set in ``mask`` (a legal move) and its
+    target is not yet visited: ``visited`` is padded, the target's slot is ``vb + o_d`` with
+    ``vb`` the slot of ``i`` and ``o0 .. o7`` the index offsets of the 8 directions (unsigned).
+    The running sums of the candidate weights are formed as a balanced tree (three additions
+    deep instead of eight), which keeps them non-decreasing, so the first direction whose
+    running sum exceeds ``u * total`` is a candidate with a positive weight.
+    Returns ``(number of candidates, chosen direction, total weight)``; the direction is -1
+    when ``total`` is 0 or rounding put ``u * total`` on the total (the caller then decides).
+    """
+    base = np.uint64(i * 8)  # unsigned indices: no negative-index wrap-around code
+    f0 = ((mask & 1) != 0) & (visited[vb + o0] != ant_id)
+    f1 = ((mask & 2) != 0) & (visited[vb + o1] != ant_id)
+    f2 = ((mask & 4) != 0) & (visited[vb + o2] != ant_id)
+    f3 = ((mask & 8) != 0) & (visited[vb + o3] != ant_id)
+    f4 = ((mask & 16) != 0) & (visited[vb + o4] != ant_id)
+    f5 = ((mask & 32) != 0) & (visited[vb + o5] != ant_id)
+    f6 = ((mask & 64) != 0) & (visited[vb + o6] != ant_id)
+    f7 = ((mask & 128) != 0) & (visited[vb + o7] != ant_id)
+    a0 = w[base] if f0 else 0.0
+    a1 = w[base + np.uint64(1)] if f1 else 0.0
+    a2 = w[base + np.uint64(2)] if f2 else 0.0
+    a3 = w[base + np.uint64(3)] if f3 else 0.0
+    a4 = w[base + np.uint64(4)] if f4 else 0.0
+    a5 = w[base + np.uint64(5)] if f5 else 0.0
+    a6 = w[base + np.uint64(6)] if f6 else 0.0
+    a7 = w[base + np.uint64(7)] if f7 else 0.0
+    nc = np.int64(f0) + np.int64(f1) + np.int64(f2) + np.int64(f3)
+    nc += np.int64(f4) + np.int64(f5) + np.int64(f6) + np.int64(f7)
+    s01 = a0 + a1
+    s23 = a2 + a3
+    s45 = a4 + a5
+    s67 = a6 + a7
+    s03 = s01 + s23
+    s47 = s45 + s67
+    total = s03 + s47
+    r = u * total
+    sel = np.int64(a0 <= r) + np.int64(s01 <= r) + np.int64(s01 + a2 <= r)
+    sel += np.int64(s03 <= r) + np.int64(s03 + a4 <= r) + np.int64(s03 + s45 <= r)
+    sel += np.int64(s03 + (s45 + a6) <= r)
+    if sel == 7 and total <= r:
+        sel = -1
+    if not total > 0.0:
+        sel = -1
+    return nc, sel, total
+
 @nb.njit(cache=True)
 def run_colony(
     nbr, costs, width, start, goal, eta, near_free,
@@ -469,9 +544,12 @@ def run_colony(
 
     Notes
     -----
-    Pheromone is kept as ``log(tau)`` so that a weight ``tau**alpha * eta**beta`` costs one
-    ``exp`` (computed lazily, once per edge and iteration) and evaporation of an edge without
-    deposit is one addition; the values are those of Eqs. 2-4.
+    The weights ``tau**alpha * eta**beta`` of Eq. 2 are recomputed for every edge once per
+    iteration with the vectorised ``log``/``exp`` of :mod:`~agvplan.planners.aco.vecmath` (on
+    maps with many more edges than ants: on first use, edge by edge). The common case (roulette
+    with cached weights: every variant but ``iaca`` and ``iaca-grid``) takes the fast step: the
+    8 directions of a cell at once in :func:`_roulette8`, with neighbours found by index offsets
+    on a padded visited array and unsigned indices (numba then emits no negative-index code).
     """
     n_cells = nbr.shape[0]
     n_edges = n_cells * 8
@@ -499,9 +577,7 @@ def run_colony(
     gy = goal // width
     Q = fopt[F_Q]
     floor = fopt[F_FLOOR]
-    lfloor = np.log(floor)
     psi = fopt[F_PSI]
-    lpsi = np.log(psi) if psi > 0 else -np.inf
     elitist = fopt[F_ELITIST]
     mmas_ratio = fopt[F_MMAS_RATIO]
     p_mut = fopt[F_P_MUTATION]
@@ -510,6 +586,7 @@ def run_colony(
     wE = fopt[F_W_E]
     time_limit = fopt[F_TIME_LIMIT]
 
+    lazy = n_edges > 64 * K  # weights on first use (large maps), else all once per iteration
     # compact adjacency: the legal directions of every cell
     deg = np.zeros(n_cells, np.int64)
     adj = np.empty((n_cells, 8), np.int64)
@@ -523,20 +600,45 @@ def run_colony(
                 deg[c] += 1
                 if d & 1:
                     eight = True
-    leta = np.full(n_edges, -np.inf)
+    # log eta on legal edges; ``illegal`` is -inf on the others, which makes their weight 0
+    legal = np.zeros(n_edges)
+    illegal = np.full(n_edges, -np.inf)
+    leta = np.zeros(n_edges)
+    # fast step (roulette, weights cached per edge): legal-move bit masks, neighbour offsets,
+    # visited stamps padded by a row and a cell on both sides so that i + offset stays inside
+    fast = not acs and not turn_h and not lazy
+    offs = np.empty(8, np.int64)
+    for d in range(8):
+        offs[d] = _OFF_X[d] + _OFF_Y[d] * width
+    vpad = width + 1
+    # (as unsigned integers: i + vpad + offset wraps round to the right slot)
+    uoffs = offs.astype(np.uint64)
+    o0, o1, o2, o3, o4, o5, o6, o7 = (uoffs[0], uoffs[1], uoffs[2], uoffs[3],
+                                      uoffs[4], uoffs[5], uoffs[6], uoffs[7])
+    mask8 = np.zeros(n_cells, np.int64)
+    goal_dir = np.full(n_cells, -1, np.int64)
+    for c in range(n_cells):
+        for d in range(8):
+            if nbr[c, d] >= 0:
+                mask8[c] |= 1 << d
+                if nbr[c, d] == goal:
+                    goal_dir[c] = d
     for e in range(n_edges):
         if eta[e] > 0:
+            legal[e] = 1.0
+            illegal[e] = 0.0
             leta[e] = np.log(eta[e])
 
     # weights: all edges once per iteration on small maps, lazily (first use) on large ones
-    lazy = n_edges > 64 * K
-    ltau = np.full(n_edges, np.log(fopt[F_TAU0]))
+    tau = np.full(n_edges, fopt[F_TAU0])
+    lw = np.empty(n_edges)  # log of the weights: alpha * log(tau) + beta * log(eta)
+    ibits = np.empty(n_edges, np.int64)  # work array of the vectorised exp/log
     delta = np.zeros(n_edges)
-    psi_cnt = np.zeros(n_edges, np.int32)
+    psi_mul = np.ones(n_edges)  # product of psi over this iteration's escapes per edge
     zero_flag = np.zeros(n_edges, np.bool_)
     w = np.zeros(n_edges)
     w_stamp = np.full(n_edges, -1, np.int64)
-    visited = np.zeros(n_cells, np.int64)
+    visited = np.zeros(n_cells + 2 * (width + 1), np.int64)  # slot of cell c: c + vpad
     pos = np.full(n_cells, -1, np.int64)
     mark = np.zeros(n_cells, np.int64)
     mstamp = 0
@@ -589,9 +691,11 @@ def run_colony(
         sum_len = 0.0
         touched_any = False
         if not lazy:
+            # w = tau^alpha * eta^beta (Eq. 2) on every edge, in three vectorised passes
+            log_into(tau, lw, ibits)
             for e in range(n_edges):
-                if leta[e] > -np.inf:
-                    w[e] = np.exp(alpha * ltau[e] + beta * leta[e])
+                lw[e] = alpha * lw[e] + beta * leta[e] + illegal[e]
+            exp_into(lw, w, ibits)  # distinct arrays: LLVM's alias check keeps the SIMD path
 
         out_of_time = False
         ran = 0
@@ -605,7 +709,7 @@ def run_colony(
                     break
             ran += 1
             ant_id += 1
-            visited[start] = ant_id
+            visited[start + vpad] = ant_id
             path[0] = start
             p = 0
             L = 0.0
@@ -622,22 +726,61 @@ def run_colony(
                 if moves >= max_steps:
                     gave_up = True
                     break
+                if fast:
+                    ui = np.uint64(i)  # unsigned indices: no negative-index wrap-around code
+                    chosen = goal_dir[ui]
+                    if chosen >= 0:
+                        nc = 2  # the goal is next: not a dead end
+                    else:
+                        nc, chosen, total = _roulette8(
+                            i, np.uint64(i + vpad), mask8[ui], visited, ant_id, w,
+                            o0, o1, o2, o3, o4, o5, o6, o7, rng.random()
+                        )
+                        if nc > 0 and chosen < 0:
+                            chosen = _fallback_pick(i, vpad, mask8[i], visited, ant_id, offs,
+                                                    total, rng)
+                    if nc > 0:
+                        uc = np.uint64(chosen)
+                        branch[np.uint64(p)] = nc
+                        i = i + offs[uc]
+                        visited[np.uint64(i + vpad)] = ant_id
+                        L += costs[uc]
+                        p += 1
+                        up = np.uint64(p)
+                        path[up] = i
+                        pdir[up] = chosen
+                        moves += 1
+                        continue
+                    # dead end (SPEC 6.3)
+                    if (not rollback) or pops >= budget or p == 0:
+                        break  # deadlock
+                    dprev = pdir[p]
+                    prev = path[p - 1]
+                    ab_c[n_ab] = prev
+                    ab_d[n_ab] = dprev
+                    n_ab += 1
+                    L -= costs[dprev]
+                    p -= 1
+                    pops += 1
+                    i = prev
+                    continue
                 nc = 0
-                goal_dir = -1
+                goal_d = -1
                 total = 0.0
                 base = i * 8
-                for k in range(deg[i]):
-                    j = adj_j[i, k]
-                    if visited[j] == ant_id:
+                ui = np.uint64(i)
+                for k in range(deg[ui]):
+                    j = adj_j[ui, k]
+                    if visited[np.uint64(j + vpad)] == ant_id:
                         continue
-                    d = adj[i, k]
+                    d = adj[ui, k]
                     if j == goal:
-                        goal_dir = d
+                        goal_d = d
                         break
-                    e = base + d
+                    e = np.uint64(base + d)
                     if lazy and w_stamp[e] != it:
                         w_stamp[e] = it
-                        w[e] = np.exp(alpha * ltau[e] + beta * leta[e])
+                        w[e] = np.exp(alpha * np.log(tau[e]) + beta * leta[e]) * legal[e]
                     we = w[e]
                     if turn_h:
                         # direction-dependent heuristic: cannot be cached per edge
@@ -647,13 +790,14 @@ def run_colony(
                             diff = abs(d - pdir[p])
                             theta = min(diff, 8 - diff) * (np.pi / 4)
                         turn = phi2 if theta > 0 else 0.0
-                        we = np.exp(alpha * ltau[e]) * (Q2 / (dgoal + phi1 * theta + turn)) ** beta
+                        # w[e] is tau^alpha here: this variant's edge table eta is all ones
+                        we = w[e] * (Q2 / (dgoal + phi1 * theta + turn)) ** beta
                     cand[nc] = d
                     cand_w[nc] = we
                     total += we
                     nc += 1
-                if goal_dir >= 0:
-                    chosen = goal_dir
+                if goal_d >= 0:
+                    chosen = goal_d
                     nc = 2  # not a dead end; the exact count does not matter at the goal
                 elif nc == 0:
                     # dead end (SPEC 6.3)
@@ -699,7 +843,7 @@ def run_colony(
                         chosen = cand[int(rng.random() * nc)]
                 branch[p] = nc
                 i = nbr[i, chosen]
-                visited[i] = ant_id
+                visited[i + vpad] = ant_id
                 L += costs[chosen]
                 p += 1
                 path[p] = i
@@ -760,9 +904,9 @@ def run_colony(
             if n_ab > 0 and psi < 1.0:
                 touched_any = True
                 for q in range(n_ab):
-                    psi_cnt[ab_c[q] * 8 + ab_d[q]] += 1
+                    psi_mul[ab_c[q] * 8 + ab_d[q]] *= psi
                     if not directed:
-                        psi_cnt[nbr[ab_c[q], ab_d[q]] * 8 + ((ab_d[q] + 4) & 7)] += 1
+                        psi_mul[nbr[ab_c[q], ab_d[q]] * 8 + ((ab_d[q] + 4) & 7)] *= psi
             if dep_ants == 0:
                 if dep_fit:
                     B = _turns(pdir, n)
@@ -809,44 +953,34 @@ def run_colony(
 
         # ---------------------------------------------------------------- pheromone update
         # Eq. 3: tau <- zeta * tau + delta; then gradual reduction, deadlock zeroing, floor
-        lmax = np.inf
-        lmin = lfloor
+        tmax = np.inf
+        tmin = floor
         if mmas and best_n > 0:
             tmax = Q / (max(1.0 - zeta, 1e-3) * best_len)
-            lmax = np.log(tmax)
-            lmin = max(np.log(tmax / mmas_ratio), lfloor)
-        lz = np.log(zeta) if zeta > 0 else -np.inf
-        for e in range(n_edges):
-            de = delta[e]
-            if de > 0.0:
-                t = np.log(zeta * np.exp(ltau[e]) + de)
-                delta[e] = 0.0
-            else:
-                t = ltau[e] + lz
-            if touched_any:
-                if psi_cnt[e] > 0:
-                    t += psi_cnt[e] * lpsi
-                    psi_cnt[e] = 0
-                if zero_flag[e]:
-                    t = lfloor
-                    zero_flag[e] = False
-            if t < lmin:
-                t = lmin
-            elif t > lmax:
-                t = lmax
-            ltau[e] = t
+            tmin = max(tmax / mmas_ratio, floor)
+        if touched_any:  # gradual reduction (psi) and deadlock zeroing, branch-free
+            for e in range(n_edges):
+                t = (zeta * tau[e] + delta[e]) * psi_mul[e]
+                t = floor if zero_flag[e] else t
+                tau[e] = max(min(t, tmax), tmin)
+            psi_mul[:] = 1.0
+            zero_flag[:] = False
+        else:
+            for e in range(n_edges):
+                tau[e] = max(min(zeta * tau[e] + delta[e], tmax), tmin)
+        delta[:] = 0.0
         if normalize:
-            tm = -np.inf
+            tm = 0.0
             for e in range(n_edges):
-                if leta[e] > -np.inf and ltau[e] > tm:
-                    tm = ltau[e]
+                if legal[e] > 0 and tau[e] > tm:
+                    tm = tau[e]
             for e in range(n_edges):
-                ltau[e] = max(ltau[e] - tm, lfloor)
+                tau[e] = max(tau[e] / tm, floor)
             for q in range(1, best_n):
                 d = best_dir[q]
-                ltau[best_path[q - 1] * 8 + d] = 0.0
+                tau[best_path[q - 1] * 8 + d] = 1.0
                 if not directed:
-                    ltau[best_path[q] * 8 + ((d + 4) & 7)] = 0.0
+                    tau[best_path[q] * 8 + ((d + 4) & 7)] = 1.0
 
         if out_of_time and ran == 0:
             break  # the limit fell between iterations: nothing of this one to record
