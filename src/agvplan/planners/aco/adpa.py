@@ -74,13 +74,13 @@ class IACAADPA(Colony):
         def z(i: int) -> float:
             return zeta(i, p.zeta0, p.theta, p.zeta_schedule, p.zeta_floor)
 
-        stag = [p.zeta0] + [z(p.theta + s) for s in range(1, iterations + 1)]
+        stag = np.concatenate([[p.zeta0], z(p.theta + np.arange(1, iterations + 1))])
         return {
             "alpha": series(lambda i: adaptive(i, p.alpha_min, amax, p.theta), iterations),
             "beta": series(lambda i: adaptive(i, p.beta_min, bmax, p.theta), iterations),
             "zeta": series(z, iterations),
             "q0": np.zeros(iterations),
-            "zeta_stag": np.array([max(v, p.zeta_floor) for v in stag]),
+            "zeta_stag": np.maximum(stag, p.zeta_floor),
         }
 
     def options(self, grid):

@@ -73,29 +73,24 @@ def heuristic_table(
     nbr = grid.neighbor_table()
     n = grid.n_cells
     gx, gy = goal
-    xs = np.arange(n) % grid.width
-    ys = np.arange(n) // grid.width
-    eta = np.zeros((n, 8))
-    for d, (dx, dy) in enumerate(DIRECTIONS):
-        j = nbr[:, d]
-        ok = j >= 0
-        if kind == "none":
-            val = np.ones(n)
-        elif kind == "edge":
-            val = np.full(n, 1.0 / DIR_COSTS[d])
-        else:
-            dist = np.hypot(xs + dx - gx, ys + dy - gy)
-            with np.errstate(divide="ignore"):
-                val = np.where(dist > 0, 1.0 / np.maximum(dist, 1e-300), 2.0)
-            if kind == "direction":
-                assert start is not None
-                sx, sy = goal[0] - start[0], goal[1] - start[1]
-                norm = math.hypot(sx, sy) * math.hypot(dx, dy)
-                cos = (dx * sx + dy * sy) / norm if norm > 0 else -1.0
-                ang = math.degrees(math.acos(max(-1.0, min(1.0, cos))))
-                if ang < angle_threshold:
-                    val = val * 2.0
-        eta[:, d] = np.where(ok, val, 0.0)
+    dirs = np.array(DIRECTIONS, dtype=float)  # (8, 2)
+    if kind == "none":
+        val = np.ones((n, 8))
+    elif kind == "edge":
+        val = np.broadcast_to(1.0 / DIR_COSTS, (n, 8))
+    else:
+        xs = (np.arange(n) % grid.width)[:, None] + dirs[None, :, 0]
+        ys = (np.arange(n) // grid.width)[:, None] + dirs[None, :, 1]
+        dist = np.hypot(xs - gx, ys - gy)
+        val = 1.0 / np.where(dist > 0, dist, 0.5)  # 1 / dist, and 2 for the move onto the goal
+        if kind == "direction":
+            assert start is not None
+            sx, sy = goal[0] - start[0], goal[1] - start[1]
+            norm = math.hypot(sx, sy) * np.hypot(dirs[:, 0], dirs[:, 1])
+            cos = np.where(norm > 0, (dirs[:, 0] * sx + dirs[:, 1] * sy) / np.where(norm > 0, norm, 1), -1.0)
+            ang = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+            val = val * np.where(ang < angle_threshold, 2.0, 1.0)[None, :]
+    eta = np.where(nbr >= 0, val, 0.0)
     row_max = eta.max(axis=1, keepdims=True)
     eta = np.where(row_max > 0, eta / np.where(row_max > 0, row_max, 1.0), 0.0)
     return eta.reshape(-1)

@@ -6,8 +6,6 @@ linear decays of q0 and evaporation (SPEC 5.3).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 __all__ = [
@@ -20,31 +18,38 @@ __all__ = [
 ZETA_SCHEDULES = ("paper", "continuous", "constant")
 
 
-def adaptive(i_n: int, low: float, high: float, theta: float) -> float:
-    """Eqs. 5-6: ``low`` while ``I_N <= Theta``, then ``high - Theta * (high - low) / I_N``."""
-    if i_n <= theta:
-        return low
-    return high - theta * (high - low) / i_n
+def _out(value: np.ndarray):
+    """A float for a scalar argument, the array otherwise."""
+    return float(value) if value.ndim == 0 else value
 
 
-def zeta(
-    i_n: int, zeta0: float, theta: float, schedule: str = "paper", floor: float = 0.0
-) -> float:
+def adaptive(i_n, low: float, high: float, theta: float):
+    """Eqs. 5-6: ``low`` while ``I_N <= Theta``, then ``high - Theta * (high - low) / I_N``.
+
+    ``i_n`` is an iteration number or an array of them (the result is then an array)."""
+    i = np.asarray(i_n, dtype=np.float64)
+    return _out(np.where(i <= theta, low, high - theta * (high - low) / np.maximum(i, 1.0)))
+
+
+def zeta(i_n, zeta0: float, theta: float, schedule: str = "paper", floor: float = 0.0):
     """Retention zeta at iteration ``I_N`` (Eq. 7 and the SPEC 6.2 options).
 
     ``"paper"``: ``zeta0`` while ``I_N <= Theta``, then ``(1 - sqrt(Theta / I_N)) * zeta0``
     (literal, discontinuous at ``Theta + 1``); ``"continuous"``: ``zeta0 * sqrt(Theta / I_N)``
     after ``Theta``; ``"constant"``: always ``zeta0``. The value is clamped below at ``floor``.
+    ``i_n`` may be an array of iteration numbers (the result is then an array).
     """
     if schedule not in ZETA_SCHEDULES:
         raise ValueError(f"unknown zeta schedule {schedule!r}")
-    if schedule == "constant" or i_n <= theta:
-        value = zeta0
+    i = np.asarray(i_n, dtype=np.float64)
+    root = np.sqrt(theta / np.maximum(i, 1.0))
+    if schedule == "constant":
+        later = np.full_like(i, zeta0)
     elif schedule == "paper":
-        value = (1.0 - math.sqrt(theta / i_n)) * zeta0
+        later = (1.0 - root) * zeta0
     else:
-        value = zeta0 * math.sqrt(theta / i_n)
-    return max(value, floor)
+        later = zeta0 * root
+    return _out(np.maximum(np.where(i <= theta, zeta0, later), floor))
 
 
 def linear_decay(t: int, total: int, start: float, end: float) -> float:
@@ -53,5 +58,5 @@ def linear_decay(t: int, total: int, start: float, end: float) -> float:
 
 
 def series(fn, iterations: int) -> np.ndarray:
-    """``[fn(1), ..., fn(iterations)]`` as a float64 array."""
-    return np.array([fn(i) for i in range(1, iterations + 1)], dtype=np.float64)
+    """``[fn(1), ..., fn(iterations)]`` as a float64 array (``fn`` takes an array of them)."""
+    return np.asarray(fn(np.arange(1, iterations + 1)), dtype=np.float64)
