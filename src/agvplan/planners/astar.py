@@ -115,6 +115,7 @@ class AStar(Planner):
 
     name = "astar"
     Params = AStarParams
+    params: AStarParams
 
     def _solve(self, grid, start, goal, rng, result: PlanResult) -> PlanResult:
         t0 = time.perf_counter()

@@ -617,6 +617,7 @@ class PSOGlobal(Planner):
 
     name = "pso"
     Params = PSOGlobalParams
+    params: PSOGlobalParams
 
     def _solve(self, grid, start, goal, rng, result: PlanResult) -> PlanResult:
         p = self.params

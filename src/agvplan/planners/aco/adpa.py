@@ -60,6 +60,7 @@ class IACAADPA(Colony):
 
     name = "iaca-adpa"
     Params = ADPAParams
+    params: ADPAParams
 
     def _check(self) -> None:
         p = self.params
@@ -71,7 +72,7 @@ class IACAADPA(Colony):
         amax = p.alpha_max if p.adaptive_alpha else p.alpha_min
         bmax = p.beta_max if p.adaptive_beta else p.beta_min
 
-        def z(i: int) -> float:
+        def z(i: int | np.ndarray) -> float | np.ndarray:
             return zeta(i, p.zeta0, p.theta, p.zeta_schedule, p.zeta_floor)
 
         stag = np.concatenate([[p.zeta0], z(p.theta + np.arange(1, iterations + 1))])

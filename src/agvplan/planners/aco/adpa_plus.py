@@ -47,6 +47,7 @@ class IACAADPAPlus(IACAADPA):
 
     name = "iaca-adpa+"
     Params = ADPAPlusParams
+    params: ADPAPlusParams
 
     def options(self, grid):
         ints, floats = super().options(grid)

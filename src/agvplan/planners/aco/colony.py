@@ -132,6 +132,7 @@ class Colony(Planner):
     """Template for the ant colony variants (see the module docstring)."""
 
     Params = ColonyParams
+    params: ColonyParams
 
     # -------------------------------------------------------------- hooks for the variants
     def heuristic_kind(self) -> str:
@@ -185,8 +186,8 @@ class Colony(Planner):
         ints, floats = self.options(grid)
         for k, v in ints.items():
             iopt[engine.IOPT[k]] = int(v)
-        for k, v in floats.items():
-            fopt[engine.FOPT[k]] = float(v)
+        for k, x in floats.items():
+            fopt[engine.FOPT[k]] = float(x)
         path, best_len, hist, steps = engine.run_colony(
             nbr,
             DIR_COSTS,

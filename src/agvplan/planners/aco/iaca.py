@@ -52,6 +52,7 @@ class IACA(Colony):
 
     name = "iaca"
     Params = IACAParams
+    params: IACAParams
 
     def _check(self) -> None:
         p = self.params

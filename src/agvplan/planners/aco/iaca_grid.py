@@ -42,6 +42,7 @@ class IACAGrid(Colony):
 
     name = "iaca-grid"
     Params = IACAGridParams
+    params: IACAGridParams
 
     def heuristic_kind(self) -> str:
         return "none"

@@ -33,6 +33,7 @@ class TACA(Colony):
 
     name = "taca"
     Params = TACAParams
+    params: TACAParams
 
     def schedules(self, iterations: int) -> dict[str, np.ndarray]:
         p = self.params
