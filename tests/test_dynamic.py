@@ -13,6 +13,7 @@ import agvplan
 from agvplan.dynamic import EVENT_KINDS, TRAJECTORY_KEYS, Obstacle, simulate
 from agvplan.dynamic.scenario import load_scenario, parse_scenario
 from agvplan.dynamic.window import classify, edge_conflict
+from agvplan.errors import InputError
 from agvplan.grid import GridMap
 from agvplan.planners.pso import PSOParams
 from cli_run import run_cli as _cli
@@ -343,11 +344,22 @@ def test_parse_scenario_grid_rows_and_defaults():
     assert res.reached and res.steps >= 3
 
 
-def test_dynamic_figure(tmp_path):
+def test_paper_cases_show_their_decision_and_draw(tmp_path):
+    from agvplan.dynamic.cases import CASE_EVENTS, paper_cases
     from agvplan.viz.dynamic import dynamic_figure
 
-    p = dynamic_figure(tmp_path / "dynamic.png")
+    grid, cases = paper_cases()
+    assert [k for k, _ in cases] == ["head-on", "side", "unreachable"]
+    for kind, res in cases:
+        kinds = {e["kind"] for e in res.events}
+        assert res.reached and res.collisions == 0, kind
+        assert kinds & CASE_EVENTS[kind], (kind, kinds)
+        # the run is on the paper's problem: classic map, (1, 19) -> (19, 1)
+        assert tuple(res.agv[0]) == (0, 1) and tuple(res.agv[-1]) == (18, 19)
+    p = dynamic_figure(tmp_path / "dynamic.png", cases, grid)
     assert p.exists() and p.stat().st_size > 10000
+    with pytest.raises(InputError):
+        dynamic_figure(tmp_path / "none.png", [], grid)
 
 
 EXAMPLES = sorted((Path(__file__).resolve().parents[1] / "examples" / "scenarios").glob("*.yaml"))

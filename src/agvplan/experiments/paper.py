@@ -23,7 +23,7 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Protocol, TypeVar
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
 from agvplan.api import PAPER_GOAL, PAPER_START, builtin_map, builtin_maps, plan
 from agvplan.errors import InputError
@@ -32,6 +32,9 @@ from agvplan.io.atomic import atomic_path
 from agvplan.io.atomic import atomic_write_text as write_text_atomic
 from agvplan.planners.astar import astar
 from agvplan.planners.base import get_planner
+
+if TYPE_CHECKING:
+    from agvplan.dynamic.simulate import SimResult
 
 __all__ = [
     "ALGORITHMS",
@@ -449,6 +452,9 @@ class PaperResults:
     ablation_summary: list[dict[str, Any]] = field(default_factory=list)
     scale: Any = None
     scale_note: str = ""
+    dynamic_grid: GridMap | None = None
+    dynamic_cases: list[tuple[str, SimResult]] = field(default_factory=list)
+    dynamic_note: str = ""
     wall_s: float = 0.0
 
 
@@ -509,6 +515,8 @@ def run_paper(config: PaperConfig, progress: Progress | None = None) -> PaperRes
         write_csv_atomic(out / "ablation_summary.csv", ABLATION_SUMMARY_COLUMNS,
                          res.ablation_summary)
 
+    _dynamic_cases(res, progress)
+
     if config.scale:
         from agvplan.experiments import scale
 
@@ -525,6 +533,22 @@ def run_paper(config: PaperConfig, progress: Progress | None = None) -> PaperRes
             )
     res.wall_s = time.perf_counter() - t0
     return res
+
+
+def _dynamic_cases(res: PaperResults, progress: Progress) -> None:
+    """The Fig. 7 runs of the local planner (:func:`agvplan.dynamic.cases.paper_cases`).
+
+    A failure here is reported in ``res.dynamic_note`` instead of ending the run: the protocol's
+    results are already written and must still get their report."""
+    from agvplan.dynamic.cases import PAPER_CASES, paper_cases
+
+    advance = progress.task("dynamic cases", 1)
+    try:
+        res.dynamic_grid, res.dynamic_cases = paper_cases()
+    except Exception as exc:  # noqa: BLE001 - another module's failure must not sink the run
+        res.dynamic_note = (f"the Fig. 7 cases ({', '.join(PAPER_CASES)}) could not be run: "
+                            f"{type(exc).__name__}: {exc}")
+    advance()
 
 
 # ------------------------------------------------------------------------------------ report

@@ -3,9 +3,9 @@
 :func:`animate` draws every recorded step of a :class:`~agvplan.dynamic.simulate.SimResult`
 (simulated with ``record=True``): the map, the global path, the current plan, the scroll window,
 the obstacles with their predicted tracks, the AGV's trail and the decision in the title.
-:func:`dynamic_figure` runs one head-on, one side and one unreachable-target scenario (SPEC 7.5)
-on the classic map with the paper's start and goal and draws the global path, the obstacles'
-tracks and the executed trajectory with the decisions marked (paper Fig. 7).
+:func:`dynamic_figure` draws the runs of :func:`agvplan.dynamic.cases.paper_cases` (one head-on,
+one side and one unreachable-target scenario, SPEC 7.5): the global path, the obstacles' tracks
+and the executed trajectory with the decisions marked (paper Fig. 7).
 """
 
 from __future__ import annotations
@@ -137,49 +137,20 @@ def animate(res: SimResult, grid: GridMap, out_gif: str | Path, *, fps: float = 
     return p
 
 
-#: The decision that characterises each case of the figure (paper Fig. 7 / Fig. 4).
-_CASE_EVENTS = {"head-on": {"local_replan"}, "side": {"side_wait"},
-                "unreachable": {"block_bypass", "global_replan"}, "random": set()}
+def dynamic_figure(out_png: str | Path, cases: Sequence[tuple[str, SimResult]],
+                   grid: GridMap) -> Path:
+    """Fig. 7-style figure: one panel per ``(kind, run)`` case, all on ``grid``.
 
-
-def _pick_case(kind: str, grid: GridMap, start, goal, seed: int, tries: int = 40):
-    """The first generated scenario (generator seeds ``seed, seed + 1, ...``) whose run shows
-    the case's characteristic decision and reaches the goal; else the first one."""
-    from agvplan.dynamic.generate import generate_scenarios
-    from agvplan.dynamic.scenario import parse_scenario
-
-    first = None
-    for k in range(tries):
-        doc = generate_scenarios(kind, grid, 1, map_ref={"builtin": "classic"}, seed=seed + k,
-                                 start=start, goal=goal)[0]
-        res = parse_scenario(doc, f"{kind} scenario").run()
-        first = first or res
-        want = _CASE_EVENTS.get(kind, set())
-        if res.reached and (not want or want & {e["kind"] for e in res.events}):
-            return res
-    return first
-
-
-def dynamic_figure(out_png: str | Path, *, seed: int = 0,
-                   kinds: Sequence[str] = ("head-on", "side", "unreachable")) -> Path:
-    """Fig. 7-style figure: one head-on, one side and one unreachable-target case.
-
-    Classic map, the paper's start (1, 19) and goal (19, 1) (cells (0, 1) and (18, 19)); the
-    scenarios are built by :func:`agvplan.dynamic.generate.generate_scenarios` relative to the
-    IACA-ADPA path and simulated with the default scroll window and PSO. For each case the
-    first generator seed (from ``seed`` on) whose run shows the case's decision is drawn
-    (head-on: a PSO local re-plan; side: a side wait; unreachable: block-and-bypass or a
-    global re-plan).
+    Each panel draws the global path, the obstacles' tracks and the executed trajectory with the
+    decisions marked; the cases come from :func:`agvplan.dynamic.cases.paper_cases` (one
+    head-on, one side and one unreachable-target run on the classic map).
     """
-    from agvplan.api import PAPER_GOAL, PAPER_START, builtin_map
-
-    grid = builtin_map("classic")
-    start, goal = grid.from_paper(*PAPER_START), grid.from_paper(*PAPER_GOAL)
-    fig = Figure(figsize=(6.0 * len(kinds), 6.2))
+    if not cases:
+        raise InputError("dynamic_figure: no cases to draw")
+    fig = Figure(figsize=(6.0 * len(cases), 6.2))
     FigureCanvasAgg(fig)
-    for i, kind in enumerate(kinds):
-        res = _pick_case(kind, grid, start, goal, seed)
-        ax = fig.add_subplot(1, len(kinds), i + 1)
+    for i, (kind, res) in enumerate(cases):
+        ax = fig.add_subplot(1, len(cases), i + 1)
         m = res.metrics
         extra = m.get("extra_length")
         title = (f"{kind}: {'reached' if res.reached else 'not reached'} in {res.steps} steps, "

@@ -252,17 +252,13 @@ def paper_figures(res: Any, out: Path | str) -> list[str]:
     if res.scale is not None and res.scale.rows:
         scale_figure(res.scale.rows, out / "scale.png")
         notes.append("`scale.png`: gap, success rate and run time against map size.")
-    try:
+    if res.dynamic_cases:
         from agvplan.viz.dynamic import dynamic_figure
-    except ImportError:
-        notes.append("`dynamic.png` not drawn: agvplan.viz.dynamic.dynamic_figure is not "
-                     "available in this installation.")
+
+        dynamic_figure(out / "dynamic.png", res.dynamic_cases, res.dynamic_grid)
+        kinds = ", ".join(kind for kind, _ in res.dynamic_cases)
+        notes.append(f"`dynamic.png` (Fig. 7): the scroll-window local planner, one case each: "
+                     f"{kinds} (agvplan.dynamic.cases.paper_cases).")
     else:
-        try:
-            dynamic_figure(out / "dynamic.png")
-            notes.append("`dynamic.png`: the scroll-window local planner "
-                         "(agvplan.viz.dynamic.dynamic_figure).")
-        except Exception as exc:  # noqa: BLE001 - another module's figure must not sink the run
-            notes.append(f"`dynamic.png` not drawn: dynamic_figure failed: "
-                         f"{type(exc).__name__}: {exc}")
+        notes.append(f"`dynamic.png` not drawn: {res.dynamic_note or 'no cases were run'}")
     return notes
