@@ -105,3 +105,9 @@ def test_roulette8_reports_no_candidate_and_zero_weights():
     assert ncs == {0} and set(picks) == {-1}
     picks, ncs = _wheel(np.zeros(8), free=[True] * 8, legal=[True] * 8, n_u=10)
     assert ncs == {8} and set(picks) == {-1}  # the caller then draws uniformly
+
+
+def test_roulette8_overflowing_weights_leave_the_choice_to_the_caller():
+    legal = [False] + [True] * 7  # direction 0 is never a candidate
+    picks, ncs = _wheel(np.full(8, 1e308), free=[True] * 8, legal=legal, n_u=50)
+    assert ncs == {7} and set(picks) == {-1}  # total overflowed: no pick, never direction 0

@@ -469,7 +469,8 @@ def _roulette8(i, vb, mask, visited, ant_id, w, o0, o1, o2, o3, o4, o5, o6, o7, 
     deep instead of eight), which keeps them non-decreasing, so the first direction whose
     running sum exceeds ``u * total`` is a candidate with a positive weight.
     Returns ``(number of candidates, chosen direction, total weight)``; the direction is -1
-    when ``total`` is 0 or rounding put ``u * total`` on the total (the caller then decides).
+    when ``total`` is 0 or ``u * total`` is not below the total (rounding, or weights so large
+    that they overflowed): the caller then decides.
     """
     base = np.uint64(i * 8)  # unsigned indices: no negative-index wrap-around code
     f0 = ((mask & 1) != 0) & (visited[vb + o0] != ant_id)
@@ -501,9 +502,7 @@ def _roulette8(i, vb, mask, visited, ant_id, w, o0, o1, o2, o3, o4, o5, o6, o7, 
     sel = np.int64(a0 <= r) + np.int64(s01 <= r) + np.int64(s01 + a2 <= r)
     sel += np.int64(s03 <= r) + np.int64(s03 + a4 <= r) + np.int64(s03 + s45 <= r)
     sel += np.int64(s03 + (s45 + a6) <= r)
-    if sel == 7 and total <= r:
-        sel = -1
-    if not total > 0.0:
+    if not (total > 0.0 and r < total):  # no weight, or u * total rounded up (or overflowed)
         sel = -1
     return nc, sel, total
 
