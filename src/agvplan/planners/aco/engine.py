@@ -169,11 +169,11 @@ def _shortcut_corners(path, pdir, n, nbr, pos, scratch, scratch_dir):  # pragma:
         out += 1
         best = k + 1
         best_d = bdir[k + 1]
-        c = buf[k]
+        uc = np.uint64(buf[k])  # unsigned indices: no negative-index wrap-around code
         for d in range(8):
-            v = nbr[c, d]
+            v = nbr[uc, d]
             if v >= 0:
-                q = pos[v]
+                q = pos[np.uint64(v)]
                 if q > best:
                     best = q
                     best_d = d
