@@ -560,7 +560,7 @@ def expand_spec(raw: dict[str, Any], base: Path, source: str = "<spec>") -> Expe
         pwhere = f"{where}.pairs" if mspec.pairs is not None else "pairs"
         if not sources:
             raise fail(pwhere, "no start-goal pairs (give pairs: at the top or per map)")
-        moves = {"connectivity": spec.connectivity, "corner_cutting": spec.corner_cutting}
+        moves: dict[str, Any] = {"connectivity": spec.connectivity, "corner_cutting": spec.corner_cutting}
         if mspec.path.startswith("builtin:"):
             try:
                 files: list[Path | None] = [None]
@@ -569,13 +569,14 @@ def expand_spec(raw: dict[str, Any], base: Path, source: str = "<spec>") -> Expe
                 raise fail(f"{where}", exc) from None
         else:
             try:
-                files = list(_resolve_paths(mspec.path, base, where))
+                paths = _resolve_paths(mspec.path, base, where)
             except InputError as exc:
                 raise InputError(f"{label}: {exc}") from None
+            files = list(paths)
             grids = []
-            for f in files:
+            for path in paths:
                 try:
-                    grids.append(load_map(f, **moves))
+                    grids.append(load_map(path, **moves))
                 except InputError as exc:
                     raise fail(where, exc) from None
         for f, grid in zip(files, grids, strict=True):
@@ -659,7 +660,7 @@ def _grid_combos(alg: AlgorithmSpec) -> list[tuple[dict[str, Any], str]]:
     return out
 
 
-_FLEET_PARAMS = {
+_FLEET_PARAMS: dict[str, Any] = {  # name -> the type(s) its value must have
     "planner": str, "planner_params": dict, "reroute": str, "margin": int, "order": str,
     "w_max": (int, type(None)), "priority_swap": bool, "reserve_starts": bool, "restarts": int,
 }
@@ -696,6 +697,7 @@ def _expand_fleet(
     if spec.maps or spec.pairs:
         raise fail("maps" if spec.maps else "pairs", "not used by kind: fleet (give fleets)")
     configs: list[tuple[str, str, dict[str, Any]]] = []
+    assert spec.algorithms is not None  # checked by the caller
     for i, alg in enumerate(spec.algorithms):
         where = f"algorithms[{i}]"
         if alg.name not in METHODS:
@@ -710,7 +712,7 @@ def _expand_fleet(
     maps: list[MapInfo] = []
     runs: list[RunSpec] = []
     seen: set[str] = set()
-    moves = {"connectivity": spec.connectivity, "corner_cutting": spec.corner_cutting}
+    moves: dict[str, Any] = {"connectivity": spec.connectivity, "corner_cutting": spec.corner_cutting}
     for i, fl in enumerate(spec.fleets):
         where = f"fleets[{i}]"
         try:
@@ -877,7 +879,7 @@ def _dynamic_sources(
         gen = src.generate
         assert gen is not None
         gwhere = f"{where}.generate"
-        moves = {"connectivity": spec.connectivity, "corner_cutting": spec.corner_cutting}
+        moves: dict[str, Any] = {"connectivity": spec.connectivity, "corner_cutting": spec.corner_cutting}
         if gen.map.startswith("builtin:"):
             name = gen.map.removeprefix("builtin:")
             try:

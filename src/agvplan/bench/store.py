@@ -253,7 +253,7 @@ def _git_commit() -> str | None:
 
 def environment() -> dict[str, Any]:
     """agvplan and dependency versions, git commit, host, CPU (for the manifest)."""
-    versions = {}
+    versions: dict[str, str | None] = {}
     for dist in ("agvplan", "numpy", "numba", "pydantic", "dask", "distributed", "pyyaml",
                  "matplotlib", "typer", "rich", "pillow", "pyarrow", "pandas"):
         try:

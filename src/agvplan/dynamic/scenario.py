@@ -26,7 +26,7 @@ one line naming the file and the field.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, cast
 
 import numpy as np
 import yaml
@@ -40,6 +40,9 @@ from agvplan.io.atomic import atomic_write_text
 from agvplan.io.matrix import parse_matrix_text
 from agvplan.io.yamlfile import read_yaml_mapping
 from agvplan.planners.pso import PSOParams
+
+if TYPE_CHECKING:
+    from pydantic_core import ErrorDetails
 
 __all__ = ["Scenario", "ScenarioSpec", "load_scenario", "parse_scenario", "dump_scenario"]
 
@@ -134,13 +137,14 @@ class Scenario:
         self.grid = grid
         self.name = name
         self.source = source
-        self.start: Pair = tuple(spec.agv.start)
-        self.goal: Pair = tuple(spec.agv.goal)
+        # pydantic has validated every Pair as a tuple of two ints already
+        self.start: Pair = spec.agv.start
+        self.goal: Pair = spec.agv.goal
         self.obstacles = [
             Obstacle(id=o.id, appear=o.appear,
-                     waypoints=None if o.waypoints is None else tuple(map(tuple, o.waypoints)),
-                     start=None if o.start is None else tuple(o.start),
-                     velocity=(0, 0) if o.velocity is None else tuple(o.velocity))
+                     waypoints=None if o.waypoints is None else tuple(o.waypoints),
+                     start=o.start,
+                     velocity=(0, 0) if o.velocity is None else o.velocity)
             for o in spec.obstacles
         ]
 
@@ -159,7 +163,7 @@ class Scenario:
         )
 
 
-def _loc(err: dict) -> str:
+def _loc(err: ErrorDetails) -> str:
     return ".".join(str(p) for p in err.get("loc", ()) if not str(p).startswith("function-")) or "?"
 
 
@@ -184,7 +188,7 @@ def parse_scenario(data: Any, where: str = "scenario", base: Path | None = None,
         raise InputError(f"{where}: {_loc(err)}: {msg}") from None
     except TypeError as exc:
         raise InputError(f"{where}: {exc}") from None
-    moves = {"connectivity": spec.connectivity, "corner_cutting": spec.corner_cutting}
+    moves: dict[str, Any] = {"connectivity": spec.connectivity, "corner_cutting": spec.corner_cutting}
     if spec.map is not None:
         from agvplan.api import resolve_map
 
@@ -213,7 +217,8 @@ def parse_scenario(data: Any, where: str = "scenario", base: Path | None = None,
         if o.id in seen:
             raise InputError(f"{where}: obstacles.{i}: duplicate id {o.id!r}")
         seen.add(o.id)
-        cells = o.waypoints if o.waypoints is not None else [o.start]
+        # ObstacleSpec._shape: start is set when waypoints is not
+        cells = o.waypoints if o.waypoints is not None else [cast(Pair, o.start)]
         for k, c in enumerate(cells):
             what = f"obstacles.{i} ({o.id})" + (f" waypoint {k}" if o.waypoints else " start")
             if not grid.in_bounds(*c):

@@ -14,7 +14,7 @@ import statistics
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -214,7 +214,7 @@ def simulate(
     if global_path is None:
         P = global_plan(grid, start, goal, algorithm, planner_params, planner_seed)
     else:
-        P = [tuple(c) for c in global_path]
+        P = [cast(Cell, tuple(c)) for c in global_path]
     plan_s = time.perf_counter() - t0
     info = {"name": name, "map": grid.name, "width": grid.width, "height": grid.height,
             "connectivity": grid.connectivity, "corner_cutting": grid.corner_cutting,

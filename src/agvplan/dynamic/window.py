@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -301,7 +302,7 @@ class ScrollWindow:
         H = max(1, self.horizon)
         surv = self._survival(agv, est)
         if surv.get(agv, -1) >= H or not surv:
-            detail = {"reason": why}
+            detail: dict[str, Any] = {"reason": why}
             if not surv:
                 detail["unsafe"] = True  # nothing is safe; a collision may follow and is counted
             return Decision(agv, list(route), "wait", [{"t": t, "kind": "wait", "detail": detail}])

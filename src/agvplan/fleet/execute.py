@@ -34,7 +34,7 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -45,6 +45,16 @@ from agvplan.planners.astar import astar
 __all__ = ["Execution", "execute_schedule", "count_collisions"]
 
 Cell = tuple[int, int]
+
+
+def _cell(c: Sequence[int]) -> Cell:
+    """``c`` as a tuple cell (tracks given by the caller may hold lists)."""
+    return cast(Cell, tuple(c))
+
+
+def _opt_cell(c: Sequence[int] | None) -> Cell | None:
+    """:func:`_cell`, or ``None`` for an absent obstacle."""
+    return None if c is None else _cell(c)
 
 
 @dataclass
@@ -66,7 +76,7 @@ def _route(path: Sequence[Cell]):
     arr: list[int] = []
     dep: list[int] = []
     for t, c in enumerate(path):
-        c = tuple(c)
+        c = _cell(c)
         if cells and cells[-1] == c:
             dep[-1] = t
         else:
@@ -128,14 +138,14 @@ def _execute_order(
     *,
     delay_prob: float,
     seed: int,
-    obstacles: Sequence[Sequence[Cell]],
+    obstacles: Sequence[Sequence[Cell | None]],
     margin: int,
     max_steps: int | None,
 ) -> Execution:
     """The planned-order executor (``local="order"``, see the module docstring)."""
     rng = np.random.default_rng(seed)
     agents = [a for a in result.agents if a.solved]
-    parked = [tuple(a.spec.start) for a in result.agents
+    parked = [_cell(a.spec.start) for a in result.agents
               if not a.solved and result.failed_on_map]
     routes = [_route(a.path) for a in agents]
     services = []
@@ -164,7 +174,7 @@ def _execute_order(
     paths = [[r[0][0]] for r in routes]
     obs_ptr = [0] * len(obstacles)
     obs_tracks: list[list[Cell | None]] = [
-        [tuple(o[0]) if o and o[0] is not None else None] for o in obstacles
+        [_cell(o[0]) if o and o[0] is not None else None] for o in obstacles
     ]
     planned_soc = sum(a.cost for a in agents)
     horizon = max([len(a.path) for a in agents] + [len(o) for o in obstacles] + [1])
@@ -189,27 +199,27 @@ def _execute_order(
         mv_ahead: set[Cell] = set()  # the next cells of every vehicle on the map
         # 1. moving obstacles: advance unless an AGV stands in the next cell
         now_obs: set[Cell] = set()
-        next_obs: set[Cell] = set()
+        next_obs: set[Cell | None] = set()  # None: an obstacle that waits to appear
         obs_moves: list[tuple[Cell, Cell]] = []
-        obs_now = {tuple(o[obs_ptr[j]]) for j, o in enumerate(obstacles)
-                   if obs_ptr[j] < len(o) and o[obs_ptr[j]] is not None}
+        obs_now = {_cell(c) for j, o in enumerate(obstacles) if obs_ptr[j] < len(o)
+                   for c in (o[obs_ptr[j]],) if c is not None}
         for j, o in enumerate(obstacles):
             if obs_ptr[j] >= len(o):
                 obs_tracks[j].append(None)
                 continue
-            cur = None if o[obs_ptr[j]] is None else tuple(o[obs_ptr[j]])
+            cur = _opt_cell(o[obs_ptr[j]])
             if obs_ptr[j] + 1 >= len(o):
                 obs_ptr[j] += 1  # leaves the scene after its last cell
                 obs_tracks[j].append(None)
                 if cur is not None:
                     now_obs.add(cur)
                 continue
-            nxt = None if o[obs_ptr[j] + 1] is None else tuple(o[obs_ptr[j] + 1])
+            nxt = _opt_cell(o[obs_ptr[j] + 1])
             if cur is not None:
                 now_obs.add(cur)
             if cur is not None:
                 mv_ahead.update(
-                    tuple(c) for c in o[obs_ptr[j] : obs_ptr[j] + 4] if c is not None
+                    _cell(c) for c in o[obs_ptr[j] : obs_ptr[j] + 4] if c is not None
                 )
             if nxt is not None and nxt != cur and (
                 nxt in occupied or nxt in obs_now or nxt in next_obs
@@ -264,8 +274,8 @@ def _execute_order(
         while changed:
             changed = False
             for i in sorted(moving):
-                b = dep_on.get(i)
-                if b is not None and b not in moving:
+                lead = dep_on.get(i)
+                if lead is not None and lead not in moving:
                     moving.discard(i)
                     changed = True
             granted: list[int] = []
@@ -367,22 +377,22 @@ def _move_vehicles(obstacles, ptr, occupied: set[Cell], tracks, blocked_by: dict
     ``occupied cell -> vehicle cell`` for every vehicle waiting in front of an AGV.
     """
     now: set[Cell] = set()
-    nxt_cells: set[Cell] = set()
+    nxt_cells: set[Cell | None] = set()  # None: a vehicle that waits to appear
     moves: list[tuple[Cell, Cell]] = []
-    cur_all = {tuple(o[ptr[j]]) for j, o in enumerate(obstacles)
-               if ptr[j] < len(o) and o[ptr[j]] is not None}
+    cur_all = {_cell(c) for j, o in enumerate(obstacles) if ptr[j] < len(o)
+               for c in (o[ptr[j]],) if c is not None}
     for j, o in enumerate(obstacles):
         if ptr[j] >= len(o):
             tracks[j].append(None)
             continue
-        cur = None if o[ptr[j]] is None else tuple(o[ptr[j]])
+        cur = _opt_cell(o[ptr[j]])
         if cur is not None:
             now.add(cur)
         if ptr[j] + 1 >= len(o):
             ptr[j] += 1  # leaves the scene after its last cell
             tracks[j].append(None)
             continue
-        nxt = None if o[ptr[j] + 1] is None else tuple(o[ptr[j] + 1])
+        nxt = _opt_cell(o[ptr[j] + 1])
         if nxt is not None and nxt != cur and (
             nxt in occupied or nxt in cur_all or nxt in nxt_cells
         ):
@@ -456,8 +466,8 @@ def _yield_route(grid, start: Cell, keep_clear: set[Cell], others: set[Cell], go
     if found is None:
         return None
     out = [found]
-    while prev[out[-1]] is not None:
-        out.append(prev[out[-1]])
+    while (step := prev[out[-1]]) is not None:
+        out.append(step)
     out.reverse()
     back = astar(grid, found, goal)[0] or [found]
     return out + [found] * (2 * radius) + list(back[1:])
@@ -504,7 +514,7 @@ def _execute_window(
     grid = result.instance.grid
     agents = [a for a in result.agents if a.solved]
     n = len(agents)
-    parked = [tuple(a.spec.start) for a in result.agents
+    parked = [_cell(a.spec.start) for a in result.agents
               if not a.solved and result.failed_on_map]
     keys = [f"agv:{a.spec.id}" for a in agents]
     legs, services = zip(*[_legs(a) for a in agents], strict=True) if agents else ((), ())
@@ -538,7 +548,7 @@ def _execute_window(
             finish[i] = 0
     obs_ptr = [0] * len(obstacles)
     obs_tracks: list[list[Cell | None]] = [
-        [tuple(o[0]) if o and o[0] is not None else None] for o in obstacles
+        [_cell(o[0]) if o and o[0] is not None else None] for o in obstacles
     ]
     paths = [[pos[i]] for i in range(n)]
     horizon = max([len(a.path) for a in agents] + [len(o) for o in obstacles] + [1])
@@ -547,7 +557,7 @@ def _execute_window(
     events: list[dict[str, Any]] = []
     delays = safety_waits = vehicle_asides = 0
     blocked_by: dict[Cell, Cell] = {}
-    asks: dict[int, list[int]] = {}
+    asks: dict[int, list[tuple[int, set[Cell]]]] = {}
     index_of = {k: i for i, k in enumerate(keys)}
     yields = 0
     met: dict[tuple[int, int], list[int]] = {}  # (AGV, parked AGV met on its route) -> times
@@ -563,8 +573,8 @@ def _execute_window(
         # 1. manned vehicles (they see the AGVs' cells now and wait for them)
         occupied = set(pos) | set(parked)
         veh_blocked, blocked_by = blocked_by, {}
-        veh_now_list = [None if obs_ptr[j] >= len(o) or o[obs_ptr[j]] is None
-                        else tuple(o[obs_ptr[j]]) for j, o in enumerate(obstacles)]
+        veh_now_list = [None if obs_ptr[j] >= len(o) else _opt_cell(o[obs_ptr[j]])
+                        for j, o in enumerate(obstacles)]
         _, veh_next, veh_moves = _move_vehicles(obstacles, obs_ptr, occupied, obs_tracks,
                                                 blocked_by)
         view: dict[str, Cell | None] = dict(zip(keys, pos, strict=True))
@@ -620,7 +630,8 @@ def _execute_window(
                 # [R] yield: a blocked AGV of higher priority (or any, if this one is parked
                 # at its goal) asked it to clear its route (its re-plan found no way past)
                 y = _yield_route(grid, pos[i], clear | set(route[asker]) | {pos[asker]},
-                                 set(view.values()) - {pos[i], None}, leg_goal(i), radius)
+                                 cast("set[Cell]", set(view.values()) - {pos[i], None}),
+                                 leg_goal(i), radius)
                 if y is not None:
                     nxt, r = y[1], y[1:]
                     yields += 1

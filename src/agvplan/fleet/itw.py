@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -88,7 +88,7 @@ class _Router:
         result = self.planner.plan(grid, a, b, seed=seed)
         if result.status != Status.SOLVED or not result.path:
             return None
-        return [tuple(c) for c in result.path]
+        return [cast(Cell, tuple(c)) for c in result.path]
 
     def route(self, grid: GridMap, spec: AgentSpec) -> tuple[list[int], list[int]] | None:
         """Concatenated route over all goals as flat cells, and the index of each goal."""
@@ -128,7 +128,7 @@ def _naive_visits(cells: Sequence[int], mw: np.ndarray, release: int):
 
 def _visits(cells: Sequence[int], arrivals: Sequence[int]):
     """Reservation windows of a timed route (the first from step 0, the last to infinity)."""
-    cells = np.asarray(cells, np.int64)
+    cell_arr = np.asarray(cells, np.int64)
     arr = np.asarray(arrivals, np.int64)
     t_in = arr.copy()
     t_in[0] = 0
@@ -136,15 +136,15 @@ def _visits(cells: Sequence[int], arrivals: Sequence[int]):
     t_out[:-1] = arr[1:] - 1
     t_out[-1] = INF
     # merge consecutive visits to the same cell (a goal reached twice in a row)
-    keep = np.ones(len(cells), bool)
-    for i in range(1, len(cells)):
-        if cells[i] == cells[i - 1]:
+    keep = np.ones(len(cell_arr), bool)
+    for i in range(1, len(cell_arr)):
+        if cell_arr[i] == cell_arr[i - 1]:
             keep[i] = False
     if not keep.all():
         idx = np.nonzero(keep)[0]
-        ends = np.append(idx[1:] - 1, len(cells) - 1)
-        return cells[idx], t_in[idx], t_out[ends]
-    return cells, t_in, t_out
+        ends = np.append(idx[1:] - 1, len(cell_arr) - 1)
+        return cell_arr[idx], t_in[idx], t_out[ends]
+    return cell_arr, t_in, t_out
 
 
 def _goal_arrivals(arrivals: Sequence[int], goal_idx: list[int]) -> list[int]:
@@ -283,18 +283,22 @@ class _FleetPlanner:
             res.remove_agent(i)
             sched = AgentSchedule(spec)
             chosen = None  # (cells, arrivals, arrival at each goal, how)
+            base_cells: list[int] | None
+            base_goals: list[int] | None
             if self.method == "sipp":
                 base_cells, base_goals = self.shortest_route(spec)
             else:
                 base_cells, base_goals = routes[i] if routes[i] is not None else (None, None)
             naive = None
             if base_cells is not None:
+                assert base_goals is not None  # set together with base_cells
                 mw = _min_wait(len(base_cells), base_goals, spec.services)
                 naive = res.conflicts(*_naive_visits(base_cells, mw, spec.release))
             if self.method == "sipp":
                 got = self.sipp_agent(res, spec)
                 if got is not None:
                     cells, arr, gtimes = got
+                    assert base_cells is not None  # the shortest route, set above for "sipp"
                     moves = sum(1 for k in range(1, len(cells)) if cells[k] != cells[k - 1])
                     how = "wait" if moves == len(base_cells) - 1 else "reroute"
                     if how == "wait" and arr[-1] == self.lower_bound(spec):

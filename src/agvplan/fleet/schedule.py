@@ -177,12 +177,12 @@ def find_conflicts(paths: list[list[Cell]], margin: int = 0) -> dict[str, int]:
             if p[t] != p[t + 1]:
                 moves[(p[t], p[t + 1], t)] = i
     for (u, v, t), a in moves.items():
-        b = moves.get((v, u, t))
-        if b is not None and a < b:
+        other = moves.get((v, u, t))
+        if other is not None and a < other:
             swap += 1
         if u[0] != v[0] and u[1] != v[1]:
             p1, p2 = (v[0], u[1]), (u[0], v[1])
-            for b in (moves.get((p1, p2, t)), moves.get((p2, p1, t))):
-                if b is not None and a < b:
+            for other in (moves.get((p1, p2, t)), moves.get((p2, p1, t))):
+                if other is not None and a < other:
                     cross += 1
     return {"node": node, "swap": swap, "crossing": cross}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from agvplan.errors import InputError
 from agvplan.grid import GridMap
@@ -36,7 +37,7 @@ def load_map(path: str | Path, *, connectivity: int = 8, corner_cutting: bool = 
     if p.is_dir():
         raise InputError(f"map path is a directory: {p}")
     suffix = p.suffix.lower()
-    moves = {"connectivity": connectivity, "corner_cutting": corner_cutting}
+    moves: dict[str, Any] = {"connectivity": connectivity, "corner_cutting": corner_cutting}
     if suffix == ".npy":
         return GridMap(read_npy(p), p.stem, **moves)
     if suffix in (".png", ".bmp", ".gif", ".pgm", ".pbm", ".tif", ".tiff"):
