@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 import typer
@@ -15,13 +16,16 @@ from typer.core import TyperGroup
 
 from agvplan.errors import InputError
 
+if TYPE_CHECKING:  # the click that typer vendors: its groups get its contexts
+    from typer._click import Context
+
 __all__ = ["register"]
 
 
 try:  # typer >= 0.2x vendors click; its usage errors are not click's
     from typer._click.exceptions import UsageError as _TyperUsageError
 except ImportError:  # pragma: no cover - older typer uses click itself
-    _TyperUsageError = click.UsageError
+    _TyperUsageError = click.UsageError  # type: ignore[misc, assignment]
 
 
 def _as_click(exc: Exception) -> click.UsageError:
@@ -36,16 +40,16 @@ class _BenchGroup(TyperGroup):
     them as one line with exit code 2.
     """
 
-    def collect_usage_pieces(self, ctx: click.Context) -> list[str]:
+    def collect_usage_pieces(self, ctx: Context) -> list[str]:
         return ["SPEC --out DIR [OPTIONS]  |  export DIR --csv|--parquet"]
 
-    def invoke(self, ctx: click.Context) -> object:
+    def invoke(self, ctx: Context) -> object:
         try:
             return super().invoke(ctx)
         except _TyperUsageError as exc:
             raise _as_click(exc) from None
 
-    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+    def parse_args(self, ctx: Context, args: list[str]) -> list[str]:
         try:
             return self._parse(ctx, args)
         except _TyperUsageError as exc:
@@ -53,7 +57,7 @@ class _BenchGroup(TyperGroup):
                 raise
             raise _as_click(exc) from None
 
-    def _parse(self, ctx: click.Context, args: list[str]) -> list[str]:
+    def _parse(self, ctx: Context, args: list[str]) -> list[str]:
         if args and args[0] in self.commands:
             saved = self.params
             self.params = [p for p in saved if p.name != "spec"]
@@ -68,7 +72,8 @@ class _BenchGroup(TyperGroup):
         protected = list(getattr(ctx, "_protected_args", None) or [])
         if rest or protected:
             extra = " ".join([*protected, *rest])
-            raise click.UsageError(f"unexpected extra arguments: {extra}", ctx)
+            # typer's vendored context: click's UsageError only keeps it for the usage line
+            raise click.UsageError(f"unexpected extra arguments: {extra}", ctx)  # type: ignore[arg-type]
         return rest
 
 

@@ -13,7 +13,7 @@ import os
 import re
 import typing
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import click
 import typer
@@ -26,6 +26,9 @@ from agvplan.grid import GridMap
 from agvplan.io.atomic import atomic_write_text as write_text_atomic
 from agvplan.planners.base import get_planner, make_planner
 from agvplan.result import PlanResult, Status
+
+if TYPE_CHECKING:  # the click that typer vendors: its commands get its contexts
+    from typer._click import Context
 
 __all__ = [
     "OneLineErrorCommand",
@@ -43,9 +46,9 @@ __all__ = [
 try:  # typer >= 0.2x vendors its own click; its exceptions are not click's
     from typer._click import exceptions as _click_exc
 except ImportError:  # pragma: no cover - typer on top of the click package
-    import click.exceptions as _click_exc
+    import click.exceptions as _click_exc  # type: ignore[no-redef]
 
-_USAGE_ERRORS: tuple[type[Exception], ...] = tuple(
+_USAGE_ERRORS: tuple[type[_click_exc.UsageError | click.UsageError], ...] = tuple(
     {_click_exc.UsageError, click.exceptions.UsageError}
 )
 _NO_ARGS: tuple[type[Exception], ...] = tuple(
@@ -59,7 +62,7 @@ class OneLineErrorCommand(TyperCommand):
     :class:`InputError`, so :func:`agvplan.cli.main` prints one line and exits with code 2.
     Without arguments it prints its help and exits with 0."""
 
-    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+    def parse_args(self, ctx: Context, args: list[str]) -> list[str]:
         try:
             return super().parse_args(ctx, args)
         except Exception as exc:
@@ -467,7 +470,7 @@ def scen_command(
     planner = make_planner(algo, **parse_set(sets))
     selected = [scen_rows[i] for i in parse_rows(rows, len(scen_rows))]
     _check_out_path(out, "--out")
-    moves = {"connectivity": connectivity, "corner_cutting": corner_cutting}
+    moves: dict[str, Any] = {"connectivity": connectivity, "corner_cutting": corner_cutting}
     cache: dict[str, GridMap] = {}
     fixed = None if map_ is None else resolve_map(map_, **moves)
     grids = []

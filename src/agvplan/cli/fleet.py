@@ -202,7 +202,7 @@ def terminal_command(
     written = ["terminal.map", "fleet.yaml", "schedule.json", "terminal.png"]
     if gif:
         animate_fleet(layout.grid, result.paths(), out / "schedule.gif",
-                      ids=[a.spec.id.removeprefix("agv") for a in result.agents], title=method)
+                      ids=[str(a.spec.id).removeprefix("agv") for a in result.agents], title=method)
         written.append("schedule.gif")
     _summary(result.to_dict(), f"terminal {layout.grid.width}x{layout.grid.height}, {method}")
     typer.echo(f"wrote {', '.join(str(out / w) for w in written)}")

@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
+
+if TYPE_CHECKING:
+    from rich.progress import Progress
 
 __all__ = ["paper_command", "register"]
 
@@ -19,7 +22,7 @@ __all__ = ["paper_command", "register"]
 class _RichProgress:
     """Adapter of :class:`rich.progress.Progress` to the experiments' progress protocol."""
 
-    def __init__(self, progress: object) -> None:
+    def __init__(self, progress: Progress) -> None:
         self._p = progress
 
     def task(self, label: str, total: int):  # noqa: ANN201 - a plain callable

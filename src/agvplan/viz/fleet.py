@@ -44,7 +44,7 @@ def animate_fleet(
     out: str | Path,
     *,
     ids: Sequence[Any] | None = None,
-    obstacles: Sequence[Sequence[Cell]] = (),
+    obstacles: Sequence[Sequence[Cell | None]] = (),
     trail: int = 6,
     max_frames: int = 150,
     frame_ms: int = 180,
@@ -115,7 +115,7 @@ def animate_fleet(
                 ax.add_artist(a)
             ax.draw_artist(a)
         buf = np.asarray(canvas.buffer_rgba())[:, :, :3]
-        frames.append(Image.fromarray(buf.copy()).convert("P", palette=Image.ADAPTIVE))
+        frames.append(Image.fromarray(buf.copy()).convert("P", palette=Image.Palette.ADAPTIVE))
         for a in artists:
             if a is not clock:
                 a.remove()
@@ -148,10 +148,12 @@ def plot_terminal(layout: Any, out: str | Path, paths: Sequence[Sequence[Cell]] 
     qx, qy = zip(*layout.qc_points, strict=True)
     ax.scatter(qx, qy, marker="s", s=60, color="tab:blue", zorder=5, label="QC handover")
     bp = [p for pts in layout.block_points for p in pts]
-    ax.scatter(*zip(*bp, strict=True), marker="v", s=40, color="tab:brown", zorder=5,
+    bx, by = zip(*bp, strict=True)
+    ax.scatter(bx, by, marker="v", s=40, color="tab:brown", zorder=5,
                label="block handover")
     n_dep = max(len(paths), 1)
-    ax.scatter(*zip(*layout.depots[:n_dep], strict=True), marker="o", s=25, color="tab:green",
+    dx, dy = zip(*layout.depots[:n_dep], strict=True)
+    ax.scatter(dx, dy, marker="o", s=25, color="tab:green",
                zorder=5, label="AGV depot")
     ax.legend(loc="lower left", fontsize=7, framealpha=0.9)
     ax.set_title(f"{grid.name}: {len(layout.qc_points)} quay cranes, {len(layout.blocks)} blocks",

@@ -149,8 +149,8 @@ def ablation_figure(summary: Sequence[Mapping[str, Any]], out: Path | str) -> Pa
     for k, (key, label, factor) in enumerate(metrics):
         ax = fig.add_subplot(1, 3, k + 1)
         for j, m in enumerate(maps):
-            vals = [idx.get((m, v), {}).get(key) for v in variants]
-            vals = [math.nan if v is None else factor * v for v in vals]
+            raw = [idx.get((m, v), {}).get(key) for v in variants]
+            vals = [math.nan if v is None else factor * v for v in raw]
             ax.barh(y + j * h, vals, height=h, color=_COLORS[j % len(_COLORS)], label=m)
         ax.set_yticks(y + h * (len(maps) - 1) / 2)
         ax.set_yticklabels(variants if k == 0 else [""] * len(variants), fontsize="small")
@@ -232,9 +232,9 @@ def paper_figures(res: Any, out: Path | str) -> list[str]:
         notes.append(f"`convergence.png` not drawn: map {xp.CONVERGENCE_MAP} was not run.")
     if xp.COMPARISON_MAP in maps:
         grid, start, goal = xp.paper_problem(xp.COMPARISON_MAP)
-        best = {a: r for a in res.config.algorithms
-                if (r := xp.best_row(res.rows, map=xp.COMPARISON_MAP, algorithm=a)) is not None}
-        comparison_figure(grid, best, start, goal, out / "comparison.png")
+        best_found = {a: r for a in res.config.algorithms
+                      if (r := xp.best_row(res.rows, map=xp.COMPARISON_MAP, algorithm=a)) is not None}
+        comparison_figure(grid, best_found, start, goal, out / "comparison.png")
         notes.append(f"`comparison.png` (Fig. 6): the best path of each algorithm on "
                      f"{xp.COMPARISON_MAP}.")
     else:
