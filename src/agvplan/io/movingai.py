@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -70,11 +71,11 @@ def parse_movingai_map(text: str, source: str = "<map>") -> np.ndarray:
     return blocked
 
 
-def read_movingai_map(path: str | Path, **moves: object) -> GridMap:
+def read_movingai_map(path: str | Path, **moves: Any) -> GridMap:
     """Read a MovingAI ``.map`` file. Keyword arguments set the move model (see :class:`GridMap`)."""
     path = Path(path)
     blocked = parse_movingai_map(read_text_file(path, "map"), str(path))
-    return GridMap(blocked, path.stem, **moves)  # type: ignore[arg-type]
+    return GridMap(blocked, path.stem, **moves)
 
 
 def write_movingai_map(grid: GridMap, path: str | Path) -> None:
