@@ -130,7 +130,7 @@ def animate(res: SimResult, grid: GridMap, out_gif: str | Path, *, fps: float = 
                      fontsize="small")
         canvas.draw()
         buf = np.asarray(canvas.buffer_rgba())
-        frames.append(Image.fromarray(buf[:, :, :3].copy()).convert("P", palette=Image.ADAPTIVE))
+        frames.append(Image.fromarray(buf[:, :, :3].copy()).convert("P", palette=Image.Palette.ADAPTIVE))
     with atomic_path(p) as tmp:
         frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
                        duration=int(1000 / fps), loop=0)
