@@ -199,7 +199,7 @@ def _execute_order(
         mv_ahead: set[Cell] = set()  # the next cells of every vehicle on the map
         # 1. moving obstacles: advance unless an AGV stands in the next cell
         now_obs: set[Cell] = set()
-        next_obs: set[Cell | None] = set()  # None: an obstacle that waits to appear
+        next_obs: set[Cell] = set()
         obs_moves: list[tuple[Cell, Cell]] = []
         obs_now = {_cell(c) for j, o in enumerate(obstacles) if obs_ptr[j] < len(o)
                    for c in (o[obs_ptr[j]],) if c is not None}
@@ -226,7 +226,8 @@ def _execute_order(
             ):
                 if nxt in occupied:
                     mv_blocked.add(nxt)
-                next_obs.add(cur)  # waits (an obstacle never waits while absent)
+                if cur is not None:  # waits; an absent one appears later instead
+                    next_obs.add(cur)
                 obs_tracks[j].append(cur)
                 continue
             obs_ptr[j] += 1
@@ -377,7 +378,7 @@ def _move_vehicles(obstacles, ptr, occupied: set[Cell], tracks, blocked_by: dict
     ``occupied cell -> vehicle cell`` for every vehicle waiting in front of an AGV.
     """
     now: set[Cell] = set()
-    nxt_cells: set[Cell | None] = set()  # None: a vehicle that waits to appear
+    nxt_cells: set[Cell] = set()
     moves: list[tuple[Cell, Cell]] = []
     cur_all = {_cell(c) for j, o in enumerate(obstacles) if ptr[j] < len(o)
                for c in (o[ptr[j]],) if c is not None}
@@ -398,7 +399,8 @@ def _move_vehicles(obstacles, ptr, occupied: set[Cell], tracks, blocked_by: dict
         ):
             if nxt in occupied and cur is not None:
                 blocked_by[nxt] = cur
-            nxt_cells.add(cur)  # waits (a vehicle never waits while absent)
+            if cur is not None:  # waits; an absent one appears later instead
+                nxt_cells.add(cur)
             tracks[j].append(cur)
             continue
         ptr[j] += 1
