@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from agvplan.conflicts import move_conflict
 from agvplan.dynamic.obstacles import constant_velocity_track
 from agvplan.grid import GridMap
 from agvplan.planners.pso import PSOParams, SwarmPlanner
@@ -46,24 +47,9 @@ def in_window(center: Cell, cell: Cell, radius: int) -> bool:
     return max(abs(cell[0] - center[0]), abs(cell[1] - center[1])) <= radius
 
 
-def edge_conflict(a0: Cell, a1: Cell, o0: Cell | None, o1: Cell | None) -> str | None:
-    """Conflict of the AGV move ``a0 -> a1`` with the obstacle move ``o0 -> o1`` (SPEC 7.2).
-
-    Returns ``"vertex"``, ``"swap"``, ``"crossing"`` or ``None``; ``None`` positions are absent.
-    """
-    if o1 is None:
-        return None
-    if a1 == o1:
-        return "vertex"
-    if o0 is None or a0 == a1 or o0 == o1:
-        return None
-    if a0 == o1 and a1 == o0:
-        return "swap"
-    adiag = a0[0] != a1[0] and a0[1] != a1[1]
-    odiag = o0[0] != o1[0] and o0[1] != o1[1]
-    if (adiag and odiag and a0[0] + a1[0] == o0[0] + o1[0] and a0[1] + a1[1] == o0[1] + o1[1]):
-        return "crossing"
-    return None
+#: Conflict of the AGV move ``a0 -> a1`` with an obstacle move ``o0 -> o1`` (SPEC 7.2):
+#: ``"vertex"``, ``"swap"``, ``"crossing"`` or ``None`` (:func:`agvplan.conflicts.move_conflict`).
+edge_conflict = move_conflict
 
 
 @dataclass

@@ -38,6 +38,7 @@ from typing import Any, cast
 
 import numpy as np
 
+from agvplan.conflicts import crosses, is_diagonal, other_diagonal
 from agvplan.errors import InputError
 from agvplan.fleet.schedule import FleetResult
 from agvplan.planners.astar import astar
@@ -86,18 +87,12 @@ def _route(path: Sequence[Cell]):
     return cells, arr, dep
 
 
-def _crosses(u: Cell, v: Cell, p: Cell, q: Cell) -> bool:
-    if u[0] == v[0] or u[1] == v[1] or p[0] == q[0] or p[1] == q[1]:
-        return False
-    return {p, q} == {(v[0], u[1]), (u[0], v[1])}
-
-
 def _safe(a: Cell, c: Cell, taken: set, danger: set, moves: list) -> bool:
     """Whether the move ``a -> c`` avoids taken cells, vehicles' cells, swaps and crossings."""
     return (
         c not in taken
         and c not in danger
-        and not any(_crosses(a, c, u, v) or (u, v) == (c, a) for u, v in moves)
+        and not any(crosses(a, c, u, v) or (u, v) == (c, a) for u, v in moves)
     )
 
 
@@ -127,8 +122,8 @@ def count_collisions(paths: Sequence[Sequence[Cell | None]]) -> int:
         for (u, v), k in moves.items():
             if u < v:
                 n += k * moves.get((v, u), 0)  # head-on on one road section
-            if u[0] != v[0] and u[1] != v[1]:  # the other diagonal of the same 2x2 block
-                c1, c2 = (v[0], u[1]), (u[0], v[1])
+            if is_diagonal(u, v):  # the other diagonal of the same 2x2 block
+                c1, c2 = other_diagonal(u, v)
                 crossings += k * (moves.get((c1, c2), 0) + moves.get((c2, c1), 0))
     return n + crossings // 2  # each crossing was seen from both of its diagonals
 
@@ -258,7 +253,7 @@ def _execute_order(
                         continue
                     dep_on[i] = b
             if target in now_obs or target in next_obs or any(
-                _crosses(pos[i], target, u, v) for u, v in obs_moves
+                crosses(pos[i], target, u, v) for u, v in obs_moves
             ):
                 waits_for_obstacles += 1
                 continue
@@ -282,7 +277,7 @@ def _execute_order(
             granted: list[int] = []
             for i in sorted(moving):
                 bad = any(
-                    _crosses(pos[i], want[i], pos[j], want[j])
+                    crosses(pos[i], want[i], pos[j], want[j])
                     or (want[j] == pos[i] and want[i] == pos[j])
                     for j in granted
                 )
@@ -761,7 +756,7 @@ def _safety_commit(pos: list[Cell], want: list[Cell], fixed: set[Cell],
         a, c = pos[i], want[i]
         if c in after or c in veh_cells:
             return False
-        if any(_crosses(a, c, u, v) or (u, v) == (c, a) for u, v in moves):
+        if any(crosses(a, c, u, v) or (u, v) == (c, a) for u, v in moves):
             return False
         j = occupant.get(c)
         if j is None or cycle:
@@ -784,7 +779,7 @@ def _safety_commit(pos: list[Cell], want: list[Cell], fixed: set[Cell],
             continue
         for cyc in _rotations(pos, want, committed, occupant):
             if all(can_enter(i, cycle=True) for i in cyc) and not any(
-                    _crosses(pos[a], want[a], pos[b], want[b]) for a in cyc for b in cyc if a < b):
+                    crosses(pos[a], want[a], pos[b], want[b]) for a in cyc for b in cyc if a < b):
                 for i in cyc:
                     commit(i)
                 changed = True

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from agvplan.conflicts import is_diagonal, other_diagonal
 from agvplan.fleet.instance import AgentSpec, FleetInstance
 from agvplan.io.atomic import atomic_write_text
 
@@ -180,8 +181,8 @@ def find_conflicts(paths: list[list[Cell]], margin: int = 0) -> dict[str, int]:
         other = moves.get((v, u, t))
         if other is not None and a < other:
             swap += 1
-        if u[0] != v[0] and u[1] != v[1]:
-            p1, p2 = (v[0], u[1]), (u[0], v[1])
+        if is_diagonal(u, v):
+            p1, p2 = other_diagonal(u, v)
             for other in (moves.get((p1, p2, t)), moves.get((p2, p1, t))):
                 if other is not None and a < other:
                     cross += 1
