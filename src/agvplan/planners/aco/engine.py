@@ -676,6 +676,8 @@ def run_colony(
     t_last = t_start
     per_ant_clock = False  # the first iteration always runs whole; then as its cost says
 
+    turn_eta = np.zeros(n_cells * 5 if turn_h else 0)
+    turn_beta = np.nan
     for it in range(T):
         alpha = alpha_s[it]
         beta = beta_s[it]
@@ -689,6 +691,17 @@ def run_colony(
         arrived = 0
         sum_len = 0.0
         touched_any = False
+        if turn_h and beta != turn_beta:
+            # eta = (Q2 / (d_goal + phi1 * theta + phi2 * [turn]))^beta for every cell and
+            # turn of k * 45 degrees (k = 0..4), rebuilt only when beta changes
+            for c in range(n_cells):
+                dgoal = np.hypot(c % width - gx, c // width - gy)
+                for k in range(5):
+                    theta = k * (np.pi / 4)
+                    turn = phi2 if theta > 0 else 0.0
+                    den = dgoal + phi1 * theta + turn  # 0 only on the goal: never a candidate
+                    turn_eta[c * 5 + k] = (Q2 / den) ** beta if den > 0 else 0.0
+            turn_beta = beta
         if not lazy:
             # w = tau^alpha * eta^beta (Eq. 2) on every edge, in three vectorised passes
             log_into(tau, lw, ibits)
@@ -782,15 +795,13 @@ def run_colony(
                         w[e] = np.exp(alpha * np.log(tau[e]) + beta * leta[e]) * legal[e]
                     we = w[e]
                     if turn_h:
-                        # direction-dependent heuristic: cannot be cached per edge
-                        dgoal = np.hypot(j % width - gx, j // width - gy)
-                        theta = 0.0
+                        # direction-dependent heuristic: by target cell and turn class
+                        k_turn = 0
                         if p > 0:
                             diff = abs(d - pdir[p])
-                            theta = min(diff, 8 - diff) * (np.pi / 4)
-                        turn = phi2 if theta > 0 else 0.0
+                            k_turn = min(diff, 8 - diff)
                         # w[e] is tau^alpha here: this variant's edge table eta is all ones
-                        we = w[e] * (Q2 / (dgoal + phi1 * theta + turn)) ** beta
+                        we = w[e] * turn_eta[j * 5 + k_turn]
                     cand[nc] = d
                     cand_w[nc] = we
                     total += we
