@@ -31,7 +31,7 @@ def time_colonies(runs: int) -> dict[str, float]:
     start, goal = grid.from_paper(*PAPER_START), grid.from_paper(*PAPER_GOAL)
     out = {}
     print(f"{'algorithm':14s} {'median ms':>10s} {'Msteps/s':>9s} {'length':>8s}")
-    for algo in ("taca", "taca-classic", "iaca", "iaca-adpa", "iaca-adpa+"):
+    for algo in ("taca", "taca-classic", "iaca", "iaca-grid", "iaca-adpa", "iaca-adpa+"):
         agvplan.plan(grid, start, goal, algo, seed=0, ants=100, iterations=150)  # warm-up
         times, rates = [], []
         for seed in range(runs):
