@@ -82,7 +82,8 @@ def _validation_message(name: str, exc: ValidationError) -> str:
     field = ".".join(str(p) for p in err.get("loc", ())) or "?"
     if err.get("type") == "extra_forbidden":
         return f"unknown parameter {field!r} for algorithm {name!r}"
-    return f"parameter {field!r} of {name!r}: {err.get('msg', 'invalid')} (got {err.get('input')!r})"
+    msg = str(err.get("msg", "invalid")).removeprefix("Value error, ")  # our own validators
+    return f"parameter {field!r} of {name!r}: {msg} (got {err.get('input')!r})"
 
 
 class Planner:

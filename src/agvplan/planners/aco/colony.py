@@ -9,7 +9,7 @@ import time
 from typing import Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from agvplan import metrics
 from agvplan.grid import DIR_COSTS, DIRECTIONS, GridMap
@@ -26,8 +26,10 @@ class ColonyParams(PlannerParams):
     ants: int = Field(100, ge=1, le=100_000, description="K, ants per iteration")
     iterations: int = Field(150, ge=1, le=100_000, description="I_N(max), iterations")
     Q: float = Field(1.0, gt=0, description="deposit intensity of Eq. 4 (the paper's 'rho = 1')")
-    tau0: float = Field(1.0, gt=0, description="initial pheromone on every edge")
-    tau_floor: float = Field(1e-12, gt=0, description="numerical pheromone floor ('zero')")
+    tau0: float = Field(1.0, gt=0, description="initial pheromone on every edge (>= 1e-300)")
+    tau_floor: float = Field(
+        1e-12, gt=0, description="numerical pheromone floor ('zero'; >= 1e-300)"
+    )
     heuristic: Literal["goal", "edge"] = Field(
         "goal",
         description="'goal': eta = 1 / distance(candidate, goal) (SPEC 2.2 default); "
@@ -52,6 +54,15 @@ class ColonyParams(PlannerParams):
         "rules (default 10 * (width + height): never binds on 20x20 maps, where an ant cannot "
         "make more than free cells + rollback budget moves)",
     )
+
+    @field_validator("tau0", "tau_floor")
+    @classmethod
+    def _normal_float(cls, value: float) -> float:
+        """Pheromone stays in the normal float64 range, where the engine's vectorised log is
+        exact (subnormal numbers would be read wrongly)."""
+        if value < 1e-300:
+            raise ValueError("must be at least 1e-300")
+        return value
 
 
 def heuristic_table(
@@ -87,7 +98,8 @@ def heuristic_table(
             assert start is not None
             sx, sy = goal[0] - start[0], goal[1] - start[1]
             norm = math.hypot(sx, sy) * np.hypot(dirs[:, 0], dirs[:, 1])
-            cos = np.where(norm > 0, (dirs[:, 0] * sx + dirs[:, 1] * sy) / np.where(norm > 0, norm, 1), -1.0)
+            dot = dirs[:, 0] * sx + dirs[:, 1] * sy
+            cos = np.where(norm > 0, dot / np.where(norm > 0, norm, 1.0), -1.0)
             ang = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
             val = val * np.where(ang < angle_threshold, 2.0, 1.0)[None, :]
     eta = np.where(nbr >= 0, val, 0.0)

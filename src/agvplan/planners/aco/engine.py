@@ -17,10 +17,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from agvplan.grid import DIRECTIONS
-from agvplan.planners.aco.vecmath import exp_into, log_into
-
-__all__ = ["IOPT", "FOPT", "run_colony", "smooth"]
+__all__ = ["IOPT", "FOPT", "exp_into", "log_into", "run_colony", "smooth"]
 
 # Integer options (index into ``iopt``).
 I_ANTS = 0
@@ -40,7 +37,8 @@ I_NORMALIZE = 13  # IACA replication: normalise tau to [0, 1], best edges to 1
 I_SHORTCUT_ANTS = 14  # corner shortcuts on every arriving ant's own path
 I_MAX_STEPS = 15  # moves an ant may make before it gives up (no deadlock rule applies)
 I_TURN_HEURISTIC = 16  # eta = Q2 / (d_goal + phi1 * theta + phi2 * [turn]) (SPEC 5, IACA-grid)
-N_IOPT = 17
+I_GENERAL_STEP = 17  # 1: never take the fast 8-direction step (tests compare the two steps)
+N_IOPT = 18
 
 # Float options (index into ``fopt``).
 F_Q = 0
@@ -67,6 +65,7 @@ IOPT = {
     "zeta_trigger": I_ZETA_TRIGGER, "mmas": I_MMAS, "elbow": I_ELBOW,
     "local_search": I_LOCAL_SEARCH, "normalize": I_NORMALIZE, "shortcut_ants": I_SHORTCUT_ANTS,
     "max_steps": I_MAX_STEPS, "turn_heuristic": I_TURN_HEURISTIC,
+    "general_step": I_GENERAL_STEP,
 }
 FOPT = {
     "Q": F_Q, "tau0": F_TAU0, "floor": F_FLOOR, "psi": F_PSI, "elitist": F_ELITIST,
@@ -76,8 +75,94 @@ FOPT = {
 }
 
 _SQRT2 = np.sqrt(2.0)
-_OFF_X = np.array([dx for dx, _ in DIRECTIONS], dtype=np.int64)
-_OFF_Y = np.array([dy for _, dy in DIRECTIONS], dtype=np.int64)
+# The steps (dx, dy) of the 8 directions, in the order of agvplan.grid.DIRECTIONS (a test checks
+# it). Spelled out here: numba's cache of this module does not notice edits of other modules,
+# which is also why the vectorised exp and log below live in this file.
+_OFF_X = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
+_OFF_Y = np.array([0, -1, -1, -1, 0, 1, 1, 1], dtype=np.int64)
+
+
+# ------------------------------------------------------------------- vectorised exp and log
+# The weights tau^alpha * eta^beta of Eq. 2 are recomputed for every edge once per iteration
+# (alpha and beta change every iteration, Eqs. 5-6): one log and one exp per edge. Inside numba,
+# np.exp and np.log are scalar libm calls that keep LLVM from vectorising the loop (Intel's SVML,
+# which would vectorise them, is not available with the PyPI builds of llvmlite). The two
+# functions below are branch-free loops of arithmetic and bit operations that LLVM turns into
+# SIMD code; they agree with NumPy to within a few units in the last place (tests/test_engine.py).
+# exp: Cody-Waite reduction x = k ln 2 + r, |r| <= ln 2 / 2, a degree-13 Taylor polynomial for
+# exp(r) and 2^k assembled from its exponent bits. log: x = m 2^e with m in [sqrt(1/2), sqrt(2))
+# read from the bits, log m = 2 atanh((m - 1) / (m + 1)) as an odd series in s = (m-1)/(m+1).
+_LOG2E = 1.4426950408889634
+_LN2_HI = 0.6931471803691238  # ln 2 split so that k * _LN2_HI is exact for |k| < 2**11
+_LN2_LO = 1.9082149292705877e-10
+_EXP_MIN = -708.0  # exp(x) is reported as 0 below this (float64 normal range)
+_EXP_MAX = 709.0
+_MANT = 0x000FFFFFFFFFFFFF
+_ONE_BITS = 0x3FF0000000000000
+
+
+@nb.njit(cache=True, fastmath={"contract"})  # fused multiply-adds, no other licence
+def exp_into(x, out, bits):  # pragma: no cover - compiled
+    """``out[:] = exp(x)``, 0 where ``x < -708`` (``-inf`` included), ``exp(709)`` above 709.
+
+    ``x``, ``out``: float64 arrays of equal length (they may be the same array); ``bits``: an
+    int64 work array of that length."""
+    n = x.shape[0]
+    for e in range(n):
+        xe = x[e]
+        xc = min(max(xe, _EXP_MIN), _EXP_MAX)
+        k = np.floor(xc * _LOG2E + 0.5)
+        r = (xc - k * _LN2_HI) - k * _LN2_LO
+        p = 1.0 / 6227020800.0
+        p = p * r + 1.0 / 479001600.0
+        p = p * r + 1.0 / 39916800.0
+        p = p * r + 1.0 / 3628800.0
+        p = p * r + 1.0 / 362880.0
+        p = p * r + 1.0 / 40320.0
+        p = p * r + 1.0 / 5040.0
+        p = p * r + 1.0 / 720.0
+        p = p * r + 1.0 / 120.0
+        p = p * r + 1.0 / 24.0
+        p = p * r + 1.0 / 6.0
+        p = p * r + 0.5
+        p = p * r + 1.0
+        p = p * r + 1.0
+        bits[e] = (np.int64(k) + 1023) << 52
+        out[e] = p if xe >= _EXP_MIN else 0.0
+    scale = bits.view(np.float64)
+    for e in range(n):
+        out[e] *= scale[e]
+
+
+@nb.njit(cache=True, error_model="numpy", fastmath={"contract"})  # m + 1 > 1: no zero check
+def log_into(x, out, bits):  # pragma: no cover - compiled
+    """``out[:] = log(x)`` for positive normal ``x`` (the pheromone is floored well above the
+    subnormal range). ``bits``: an int64 work array of the same length."""
+    n = x.shape[0]
+    xb = x.view(np.int64)
+    for e in range(n):
+        bits[e] = (xb[e] & _MANT) | _ONE_BITS
+    mant = bits.view(np.float64)
+    for e in range(n):
+        m = mant[e]
+        big = m > _SQRT2
+        m = m * 0.5 if big else m
+        k = np.float64(((xb[e] >> 52) & 0x7FF) - (1022 if big else 1023))
+        s = (m - 1.0) / (m + 1.0)
+        s2 = s * s
+        q = 1.0 / 23.0
+        q = q * s2 + 1.0 / 21.0
+        q = q * s2 + 1.0 / 19.0
+        q = q * s2 + 1.0 / 17.0
+        q = q * s2 + 1.0 / 15.0
+        q = q * s2 + 1.0 / 13.0
+        q = q * s2 + 1.0 / 11.0
+        q = q * s2 + 1.0 / 9.0
+        q = q * s2 + 1.0 / 7.0
+        q = q * s2 + 1.0 / 5.0
+        q = q * s2 + 1.0 / 3.0
+        q = q * s2 + 1.0
+        out[e] = k * _LN2_HI + (k * _LN2_LO + 2.0 * s * q)
 
 
 # ---------------------------------------------------------------------------------- path helpers
@@ -438,9 +523,10 @@ def _turns(pdir, n):  # pragma: no cover - compiled
 # ---------------------------------------------------------------------------------- the kernel
 
 @nb.njit(cache=True)
-def _fallback_pick(i, vpad, mask, visited, ant_id, offs, total, rng):  # pragma: no cover
-    """The rare cases of :func:`_roulette8`: all candidate weights 0 (uniform choice) or the
-    draw rounded onto the total (the last candidate, as a sequential wheel would give)."""
+def _fallback_pick(i, vpad, mask, visited, ant_id, offs, total, u):  # pragma: no cover
+    """The rare cases of :func:`_roulette8`, decided as the general step decides them: all
+    candidate weights 0 (a uniform choice with the same ``u``) or ``u * total`` not below the
+    total (the last candidate)."""
     last = -1
     nc = 0
     for d in range(8):
@@ -449,7 +535,7 @@ def _fallback_pick(i, vpad, mask, visited, ant_id, offs, total, rng):  # pragma:
             nc += 1
     if total > 0.0:
         return last
-    pick = int(rng.random() * nc)
+    pick = int(u * nc)
     for d in range(8):
         if (mask >> d) & 1 and visited[i + vpad + offs[d]] != ant_id:
             if pick == 0:
@@ -459,7 +545,7 @@ def _fallback_pick(i, vpad, mask, visited, ant_id, offs, total, rng):  # pragma:
 
 
 @nb.njit(cache=True, inline="always")
-def _roulette8(i, vb, mask, visited, ant_id, w, o0, o1, o2, o3, o4, o5, o6, o7, u):
+def _roulette8(i, vb, mask, visited, ant_id, w, o0, o1, o2, o3, o4, o5, o6, o7, rng):
     """Eq. 2 roulette over the 8 directions of cell ``i`` at once (no loop).
 
     A direction ``d`` is a candidate when its bit is set in ``mask`` (a legal move) and its
@@ -468,9 +554,11 @@ def _roulette8(i, vb, mask, visited, ant_id, w, o0, o1, o2, o3, o4, o5, o6, o7, 
     The running sums of the candidate weights are formed as a balanced tree (three additions
     deep instead of eight), which keeps them non-decreasing, so the first direction whose
     running sum exceeds ``u * total`` is a candidate with a positive weight.
-    Returns ``(number of candidates, chosen direction, total weight)``; the direction is -1
-    when ``total`` is 0 or ``u * total`` is not below the total (rounding, or weights so large
-    that they overflowed): the caller then decides.
+    The uniform number ``u`` is drawn from ``rng`` only when there is a candidate, so that the
+    stream is consumed exactly as by the sequential wheel of the general step. Returns
+    ``(number of candidates, chosen direction, total weight, u)``; the direction is -1 when
+    there is no candidate, when ``total`` is 0, or when ``u * total`` is not below the total
+    (rounding, or weights so large that they overflowed): :func:`_fallback_pick` then decides.
     """
     base = np.uint64(i * 8)  # unsigned indices: no negative-index wrap-around code
     f0 = ((mask & 1) != 0) & (visited[vb + o0] != ant_id)
@@ -491,6 +579,9 @@ def _roulette8(i, vb, mask, visited, ant_id, w, o0, o1, o2, o3, o4, o5, o6, o7, 
     a7 = w[base + np.uint64(7)] if f7 else 0.0
     nc = np.int64(f0) + np.int64(f1) + np.int64(f2) + np.int64(f3)
     nc += np.int64(f4) + np.int64(f5) + np.int64(f6) + np.int64(f7)
+    if nc == 0:
+        return nc, -1, 0.0, 0.0  # dead end: no draw (as in the sequential wheel)
+    u = rng.random()
     s01 = a0 + a1
     s23 = a2 + a3
     s45 = a4 + a5
@@ -504,7 +595,7 @@ def _roulette8(i, vb, mask, visited, ant_id, w, o0, o1, o2, o3, o4, o5, o6, o7, 
     sel += np.int64(s03 + (s45 + a6) <= r)
     if not (total > 0.0 and r < total):  # no weight, or u * total rounded up (or overflowed)
         sel = -1
-    return nc, sel, total
+    return nc, sel, total, u
 
 @nb.njit(cache=True)
 def run_colony(
@@ -544,7 +635,7 @@ def run_colony(
     Notes
     -----
     The weights ``tau**alpha * eta**beta`` of Eq. 2 are recomputed for every edge once per
-    iteration with the vectorised ``log``/``exp`` of :mod:`~agvplan.planners.aco.vecmath` (on
+    iteration with the vectorised ``log``/``exp`` of this module (:func:`log_into`, on
     maps with many more edges than ants: on first use, edge by edge). The common case (roulette
     with cached weights: every variant but ``iaca`` and ``iaca-grid``) takes the fast step: the
     8 directions of a cell at once in :func:`_roulette8`, with neighbours found by index offsets
@@ -605,7 +696,7 @@ def run_colony(
     leta = np.zeros(n_edges)
     # fast step (roulette, weights cached per edge): legal-move bit masks, neighbour offsets,
     # visited stamps padded by a row and a cell on both sides so that i + offset stays inside
-    fast = not acs and not turn_h and not lazy
+    fast = not acs and not turn_h and not lazy and iopt[I_GENERAL_STEP] == 0
     offs = np.empty(8, np.int64)
     for d in range(8):
         offs[d] = _OFF_X[d] + _OFF_Y[d] * width
@@ -744,13 +835,13 @@ def run_colony(
                     if chosen >= 0:
                         nc = 2  # the goal is next: not a dead end
                     else:
-                        nc, chosen, total = _roulette8(
+                        nc, chosen, total, u = _roulette8(
                             i, np.uint64(i + vpad), mask8[ui], visited, ant_id, w,
-                            o0, o1, o2, o3, o4, o5, o6, o7, rng.random()
+                            o0, o1, o2, o3, o4, o5, o6, o7, rng
                         )
                         if nc > 0 and chosen < 0:
                             chosen = _fallback_pick(i, vpad, mask8[i], visited, ant_id, offs,
-                                                    total, rng)
+                                                    total, u)
                     if nc > 0:
                         uc = np.uint64(chosen)
                         branch[np.uint64(p)] = nc
