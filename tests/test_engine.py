@@ -7,8 +7,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from numba import float64, int64
-from numba.experimental import jitclass
 
 import agvplan
 from agvplan.grid import DIRECTIONS, GridMap
@@ -69,19 +67,6 @@ def test_the_engines_step_offsets_follow_the_grids_directions():
 
 
 # ------------------------------------------------------------------------- the roulette
-@jitclass([("u", float64), ("draws", int64)])
-class FixedDraw:
-    """Stands in for the Generator: every draw returns ``u``; counts the draws."""
-
-    def __init__(self, u):
-        self.u = u
-        self.draws = 0
-
-    def random(self):
-        self.draws += 1
-        return self.u
-
-
 def _setup(width, height, cell):
     """Padded visited array, weights, offsets and the legal-move mask of ``cell`` on an empty
     ``width`` x ``height`` map (the mask from GridMap's own move table)."""
@@ -103,10 +88,9 @@ def _run(i, vpad, offs, legal, free, weights, u, width, height):
     w = np.zeros(width * height * 8)
     w[i * 8: i * 8 + 8] = np.where(legal, weights, 0.0)
     mask = sum(1 << d for d in range(8) if legal[d])
-    draw = FixedDraw(u)
-    nc, sel, total, _ = _roulette8(i, np.uint64(i + vpad), mask, visited, ant_id, w,
-                                   *offs.astype(np.uint64), draw)
-    return nc, sel, total, draw.draws
+    nc, sel, total = _roulette8(i, np.uint64(i + vpad), mask, visited, ant_id, w,
+                                *offs.astype(np.uint64), u)
+    return nc, sel, total
 
 
 @pytest.mark.parametrize("width,height,cell", [
@@ -114,8 +98,9 @@ def _run(i, vpad, offs, legal, free, weights, u, width, height):
     (1, 4, (0, 0)), (1, 4, (0, 2)), (4, 1, (3, 0)), (2, 2, (1, 0)),
 ])
 def test_roulette8_over_every_visited_pattern(width, height, cell):
-    """Every subset of free neighbours: the candidate count, a draw only when there is a
-    candidate, and the pick is the direction whose share of the wheel holds u (Eq. 2)."""
+    """Every subset of free neighbours: the candidate count, and the pick is the direction
+    whose share of the wheel holds u (Eq. 2). (That a dead end consumes no random number is
+    checked by the fast-step = general-step test below.)"""
     grid, i, vpad, offs, legal = _setup(width, height, cell)
     rng = np.random.default_rng(width * 100 + height * 10 + i)
     weights = rng.uniform(0.1, 3.0, 8) ** 3
@@ -126,9 +111,8 @@ def test_roulette8_over_every_visited_pattern(width, height, cell):
         wc = np.where(cand, weights, 0.0)
         cum = np.cumsum(wc)
         for u in us:
-            nc, sel, total, draws = _run(i, vpad, offs, legal, free, weights, u, width, height)
+            nc, sel, total = _run(i, vpad, offs, legal, free, weights, u, width, height)
             assert nc == cand.sum()
-            assert draws == (1 if nc > 0 else 0)
             if nc == 0:
                 assert sel == -1
                 continue
@@ -158,9 +142,9 @@ def test_roulette8_gives_the_probabilities_of_eq2(seed):
 
 def test_roulette8_leaves_zero_and_overflowing_weights_to_the_caller():
     grid, i, vpad, offs, legal = _setup(5, 5, (2, 2))
-    nc, sel, _, draws = _run(i, vpad, offs, legal, [True] * 8, np.zeros(8), 0.5, 5, 5)
-    assert (nc, sel, draws) == (8, -1, 1)  # all weights 0: the caller draws uniformly
-    nc, sel, total, _ = _run(i, vpad, offs, legal, [True] * 8, np.full(8, 1e308), 0.5, 5, 5)
+    nc, sel, _ = _run(i, vpad, offs, legal, [True] * 8, np.zeros(8), 0.5, 5, 5)
+    assert (nc, sel) == (8, -1)  # all weights 0: the caller picks uniformly with the same u
+    nc, sel, total = _run(i, vpad, offs, legal, [True] * 8, np.full(8, 1e308), 0.5, 5, 5)
     assert nc == 8 and sel == -1 and np.isinf(total)  # overflow: no pick
 
 

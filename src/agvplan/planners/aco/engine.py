@@ -545,7 +545,7 @@ def _fallback_pick(i, vpad, mask, visited, ant_id, offs, total, u):  # pragma: n
 
 
 @nb.njit(cache=True, inline="always")
-def _roulette8(i, vb, mask, visited, ant_id, w, o0, o1, o2, o3, o4, o5, o6, o7, rng):
+def _roulette8(i, vb, mask, visited, ant_id, w, o0, o1, o2, o3, o4, o5, o6, o7, u):
     """Eq. 2 roulette over the 8 directions of cell ``i`` at once (no loop).
 
     A direction ``d`` is a candidate when its bit is set in ``mask`` (a legal move) and its
@@ -554,11 +554,10 @@ def _roulette8(i, vb, mask, visited, ant_id, w, o0, o1, o2, o3, o4, o5, o6, o7, 
     The running sums of the candidate weights are formed as a balanced tree (three additions
     deep instead of eight), which keeps them non-decreasing, so the first direction whose
     running sum exceeds ``u * total`` is a candidate with a positive weight.
-    The uniform number ``u`` is drawn from ``rng`` only when there is a candidate, so that the
-    stream is consumed exactly as by the sequential wheel of the general step. Returns
-    ``(number of candidates, chosen direction, total weight, u)``; the direction is -1 when
-    there is no candidate, when ``total`` is 0, or when ``u * total`` is not below the total
-    (rounding, or weights so large that they overflowed): :func:`_fallback_pick` then decides.
+    Returns ``(number of candidates, chosen direction, total weight)``; the direction is -1
+    when there is no candidate, when ``total`` is 0, or when ``u * total`` is not below the
+    total (rounding, or weights so large that they overflowed): :func:`_fallback_pick` then
+    decides.
     """
     base = np.uint64(i * 8)  # unsigned indices: no negative-index wrap-around code
     f0 = ((mask & 1) != 0) & (visited[vb + o0] != ant_id)
@@ -579,9 +578,6 @@ def _roulette8(i, vb, mask, visited, ant_id, w, o0, o1, o2, o3, o4, o5, o6, o7, 
     a7 = w[base + np.uint64(7)] if f7 else 0.0
     nc = np.int64(f0) + np.int64(f1) + np.int64(f2) + np.int64(f3)
     nc += np.int64(f4) + np.int64(f5) + np.int64(f6) + np.int64(f7)
-    if nc == 0:
-        return nc, -1, 0.0, 0.0  # dead end: no draw (as in the sequential wheel)
-    u = rng.random()
     s01 = a0 + a1
     s23 = a2 + a3
     s45 = a4 + a5
@@ -595,7 +591,7 @@ def _roulette8(i, vb, mask, visited, ant_id, w, o0, o1, o2, o3, o4, o5, o6, o7, 
     sel += np.int64(s03 + (s45 + a6) <= r)
     if not (total > 0.0 and r < total):  # no weight, or u * total rounded up (or overflowed)
         sel = -1
-    return nc, sel, total, u
+    return nc, sel, total
 
 @nb.njit(cache=True)
 def run_colony(
@@ -696,7 +692,8 @@ def run_colony(
     leta = np.zeros(n_edges)
     # fast step (roulette, weights cached per edge): legal-move bit masks, neighbour offsets,
     # visited stamps padded by a row and a cell on both sides so that i + offset stays inside
-    fast = not acs and not turn_h and not lazy and iopt[I_GENERAL_STEP] == 0
+    # (no other random draw may come between two steps: the fast step draws one ahead)
+    fast = not (acs or turn_h or lazy or elbow) and iopt[I_GENERAL_STEP] == 0
     offs = np.empty(8, np.int64)
     for d in range(8):
         offs[d] = _OFF_X[d] + _OFF_Y[d] * width
@@ -768,6 +765,8 @@ def run_colony(
     per_ant_clock = False  # the first iteration always runs whole; then as its cost says
 
     turn_eta = np.zeros(n_cells * 5 if turn_h else 0)
+    u_next = 0.0
+    have_u = False
     turn_beta = np.nan
     for it in range(T):
         alpha = alpha_s[it]
@@ -830,18 +829,26 @@ def run_colony(
                     gave_up = True
                     break
                 if fast:
+                    if not have_u:
+                        # the next uniform is drawn ahead, before it is known whether this step
+                        # uses it (the call then overlaps the loads); consumed in the same order
+                        # as by the general step, which draws only when there is a candidate
+                        u_next = rng.random()
+                        have_u = True
                     ui = np.uint64(i)  # unsigned indices: no negative-index wrap-around code
                     chosen = goal_dir[ui]
                     if chosen >= 0:
                         nc = 2  # the goal is next: not a dead end
                     else:
-                        nc, chosen, total, u = _roulette8(
+                        nc, chosen, total = _roulette8(
                             i, np.uint64(i + vpad), mask8[ui], visited, ant_id, w,
-                            o0, o1, o2, o3, o4, o5, o6, o7, rng
+                            o0, o1, o2, o3, o4, o5, o6, o7, u_next
                         )
-                        if nc > 0 and chosen < 0:
-                            chosen = _fallback_pick(i, vpad, mask8[i], visited, ant_id, offs,
-                                                    total, u)
+                        if nc > 0:
+                            have_u = False  # consumed; a dead end consumes no number
+                            if chosen < 0:
+                                chosen = _fallback_pick(i, vpad, mask8[i], visited, ant_id,
+                                                        offs, total, u_next)
                     if nc > 0:
                         uc = np.uint64(chosen)
                         branch[np.uint64(p)] = nc
