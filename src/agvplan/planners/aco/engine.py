@@ -765,8 +765,7 @@ def run_colony(
     per_ant_clock = False  # the first iteration always runs whole; then as its cost says
 
     turn_eta = np.zeros(n_cells * 5 if turn_h else 0)
-    u_next = 0.0
-    have_u = False
+    u_next = rng.random() if fast else 0.0  # the fast step's next uniform, drawn ahead
     turn_beta = np.nan
     for it in range(T):
         alpha = alpha_s[it]
@@ -829,12 +828,6 @@ def run_colony(
                     gave_up = True
                     break
                 if fast:
-                    if not have_u:
-                        # the next uniform is drawn ahead, before it is known whether this step
-                        # uses it (the call then overlaps the loads); consumed in the same order
-                        # as by the general step, which draws only when there is a candidate
-                        u_next = rng.random()
-                        have_u = True
                     ui = np.uint64(i)  # unsigned indices: no negative-index wrap-around code
                     chosen = goal_dir[ui]
                     if chosen >= 0:
@@ -845,10 +838,13 @@ def run_colony(
                             o0, o1, o2, o3, o4, o5, o6, o7, u_next
                         )
                         if nc > 0:
-                            have_u = False  # consumed; a dead end consumes no number
                             if chosen < 0:
                                 chosen = _fallback_pick(i, vpad, mask8[i], visited, ant_id,
                                                         offs, total, u_next)
+                            # consumed: draw the next one now, so that the call overlaps the
+                            # next step's loads; a dead end consumes none, as in the general
+                            # step, which draws only when there is a candidate
+                            u_next = rng.random()
                     if nc > 0:
                         uc = np.uint64(chosen)
                         branch[np.uint64(p)] = nc
