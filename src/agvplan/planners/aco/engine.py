@@ -690,6 +690,11 @@ def run_colony(
     legal = np.zeros(n_edges)
     illegal = np.full(n_edges, -np.inf)
     leta = np.zeros(n_edges)
+    for e in range(n_edges):
+        if eta[e] > 0:
+            legal[e] = 1.0
+            illegal[e] = 0.0
+            leta[e] = np.log(eta[e])
     # fast step (roulette, weights cached per edge): legal-move bit masks, neighbour offsets,
     # visited stamps padded by a row and a cell on both sides so that i + offset stays inside
     # (no other random draw may come between two steps: the fast step draws one ahead)
@@ -710,11 +715,6 @@ def run_colony(
                 mask8[c] |= 1 << d
                 if nbr[c, d] == goal:
                     goal_dir[c] = d
-    for e in range(n_edges):
-        if eta[e] > 0:
-            legal[e] = 1.0
-            illegal[e] = 0.0
-            leta[e] = np.log(eta[e])
 
     # weights: all edges once per iteration on small maps, lazily (first use) on large ones
     tau = np.full(n_edges, fopt[F_TAU0])
