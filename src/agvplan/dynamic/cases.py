@@ -17,7 +17,7 @@ from agvplan.dynamic.scenario import parse_scenario
 from agvplan.dynamic.simulate import SimResult
 from agvplan.grid import GridMap
 
-__all__ = ["CASE_EVENTS", "PAPER_CASES", "paper_cases", "showcase"]
+__all__ = ["CASE_EVENTS", "PAPER_CASES", "paper_cases", "shows_decision", "showcase"]
 
 #: The decision that characterises each kind of case (paper Fig. 7 / Fig. 4); any one of the set.
 CASE_EVENTS: dict[str, set[str]] = {
@@ -29,6 +29,13 @@ CASE_EVENTS: dict[str, set[str]] = {
 
 #: The kinds drawn in the paper's Fig. 7.
 PAPER_CASES = ("head-on", "side", "unreachable")
+
+
+def shows_decision(kind: str, run: SimResult) -> bool:
+    """Whether ``run`` reached the goal and made one of the decisions of ``CASE_EVENTS[kind]``
+    (any reaching run for a kind without one)."""
+    want = CASE_EVENTS.get(kind, set())
+    return run.reached and (not want or bool(want & {e["kind"] for e in run.events}))
 
 
 def showcase(
@@ -45,14 +52,13 @@ def showcase(
     ``tries``) that reaches the goal and shows one of ``CASE_EVENTS[kind]``; the first run when
     none does. ``map_ref`` is how the generated scenarios name ``grid`` (``{"builtin": NAME}``,
     ``{"map": PATH}`` or ``{"grid": rows}``, as in a scenario file)."""
-    want = CASE_EVENTS.get(kind, set())
     first: SimResult | None = None
     for k in range(tries):
         doc = generate_scenarios(kind, grid, 1, map_ref=map_ref,
                                  seed=seed + k, start=start, goal=goal)[0]
         res = parse_scenario(doc, f"{kind} scenario").run()
         first = first or res
-        if res.reached and (not want or want & {e["kind"] for e in res.events}):
+        if shows_decision(kind, res):
             return res
     assert first is not None  # tries >= 1
     return first

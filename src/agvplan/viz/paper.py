@@ -256,12 +256,10 @@ def paper_figures(res: Any, out: Path | str) -> list[str]:
         from agvplan.viz.dynamic import dynamic_figure
 
         dynamic_figure(out / "dynamic.png", res.dynamic_cases, res.dynamic_grid)
-        from agvplan.dynamic.cases import CASE_EVENTS
+        from agvplan.dynamic.cases import shows_decision
 
         kinds = ", ".join(kind for kind, _ in res.dynamic_cases)
-        missing = [kind for kind, run in res.dynamic_cases
-                   if not (run.reached and CASE_EVENTS.get(kind, set())
-                           & {e["kind"] for e in run.events})]
+        missing = [kind for kind, run in res.dynamic_cases if not shows_decision(kind, run)]
         notes.append(f"`dynamic.png` (Fig. 7): the scroll-window local planner, one case each: "
                      f"{kinds} (agvplan.dynamic.cases.paper_cases)"
                      + (f"; no generated run showed the decision of the {', '.join(missing)} "

@@ -105,8 +105,8 @@ _ONE_BITS = 0x3FF0000000000000
 def exp_into(x, out, bits):  # pragma: no cover - compiled
     """``out[:] = exp(x)``, 0 where ``x < -708`` (``-inf`` included), ``exp(709)`` above 709.
 
-    ``x``, ``out``: float64 arrays of equal length (they may be the same array); ``bits``: an
-    int64 work array of that length."""
+    ``x``, ``out``: float64 arrays of equal length (the same array works too, but LLVM's alias
+    check then takes the scalar loop); ``bits``: an int64 work array of that length."""
     n = x.shape[0]
     for e in range(n):
         xe = x[e]
@@ -673,17 +673,24 @@ def run_colony(
     time_limit = fopt[F_TIME_LIMIT]
 
     lazy = n_edges > 64 * K  # weights on first use (large maps), else all once per iteration
-    # compact adjacency: the legal directions of every cell
+    # compact adjacency (the legal directions of every cell, for the general step) and, for
+    # the fast step, the same as bit masks and the direction to an adjacent goal
     deg = np.zeros(n_cells, np.int64)
     adj = np.empty((n_cells, 8), np.int64)
     adj_j = np.empty((n_cells, 8), np.int64)
+    mask8 = np.zeros(n_cells, np.int64)
+    goal_dir = np.full(n_cells, -1, np.int64)
     eight = False
     for c in range(n_cells):
         for d in range(8):
-            if nbr[c, d] >= 0:
+            j = nbr[c, d]
+            if j >= 0:
                 adj[c, deg[c]] = d
-                adj_j[c, deg[c]] = nbr[c, d]
+                adj_j[c, deg[c]] = j
                 deg[c] += 1
+                mask8[c] |= 1 << d
+                if j == goal:
+                    goal_dir[c] = d
                 if d & 1:
                     eight = True
     # log eta on legal edges; ``illegal`` is -inf on the others, which makes their weight 0
@@ -695,8 +702,8 @@ def run_colony(
             legal[e] = 1.0
             illegal[e] = 0.0
             leta[e] = np.log(eta[e])
-    # fast step (roulette, weights cached per edge): legal-move bit masks, neighbour offsets,
-    # visited stamps padded by a row and a cell on both sides so that i + offset stays inside
+    # fast step (roulette, weights cached per edge): neighbour offsets, visited stamps padded
+    # by a row and a cell on both sides so that i + offset stays inside
     # (no other random draw may come between two steps: the fast step draws one ahead)
     fast = not (acs or turn_h or lazy or elbow) and iopt[I_GENERAL_STEP] == 0
     offs = np.empty(8, np.int64)
@@ -707,14 +714,6 @@ def run_colony(
     uoffs = offs.astype(np.uint64)
     o0, o1, o2, o3, o4, o5, o6, o7 = (uoffs[0], uoffs[1], uoffs[2], uoffs[3],
                                       uoffs[4], uoffs[5], uoffs[6], uoffs[7])
-    mask8 = np.zeros(n_cells, np.int64)
-    goal_dir = np.full(n_cells, -1, np.int64)
-    for c in range(n_cells):
-        for d in range(8):
-            if nbr[c, d] >= 0:
-                mask8[c] |= 1 << d
-                if nbr[c, d] == goal:
-                    goal_dir[c] = d
 
     # weights: all edges once per iteration on small maps, lazily (first use) on large ones
     tau = np.full(n_edges, fopt[F_TAU0])
