@@ -23,13 +23,20 @@ class Status(enum.StrEnum):
     ``solved``: a path was found. ``no_path``: the goal is not reachable from the start.
     ``timeout``: the budget (iterations or time limit) ran out before the planner found a path,
     although one exists. ``invalid``: the problem itself is invalid (start or goal off the map or
-    on an obstacle).
+    on an obstacle). For fleets and executions: ``failed`` (an AGV or a task that could not be
+    served), ``no_solution`` (a multi-AGV instance proven to have no conflict-free plan),
+    ``deadlock`` (an execution in which vehicles wait on each other for ever) and
+    ``interrupted`` (the user stopped the run; what finished is kept).
     """
 
     SOLVED = "solved"
     NO_PATH = "no_path"
     TIMEOUT = "timeout"
     INVALID = "invalid"
+    FAILED = "failed"
+    NO_SOLUTION = "no_solution"
+    DEADLOCK = "deadlock"
+    INTERRUPTED = "interrupted"
 
 
 def _clean(v: float | None) -> float | None:
