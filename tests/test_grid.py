@@ -234,3 +234,14 @@ def test_with_moves_keeps_occupancy():
 def test_check_cell_rejects_non_integer_coordinates(cell):
     with pytest.raises(InputError):
         _empty(3, 3).check_cell(cell, "start")
+
+
+def test_serial_takes_a_cell_tuple_or_x_and_y():
+    """``serial(start)`` and ``serial(*start)`` agree with the hand-computed Eq. 1 numbers."""
+    g = _empty(20, 20)
+    assert g.serial((0, 1)) == g.serial(0, 1) == 21  # second row, first column
+    assert g.serial([18, 19]) == 399
+    assert g.serial(np.int64(2), np.int64(0)) == 3
+    for bad in ((1, 2, 3), (1,), "ab"):
+        with pytest.raises(InputError, match="serial"):
+            g.serial(bad)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import operator
 from collections.abc import Iterable, Sequence
+from typing import Any, overload
 
 import numpy as np
 
@@ -161,9 +162,24 @@ class GridMap:
         return x, y
 
     # ------------------------------------------------------------------ paper numbering (Eq. 1)
-    def serial(self, x: int, y: int) -> int:
-        """Paper serial number ``m`` of cell ``(x, y)``: left to right, top to bottom, from 1."""
-        return y * self.width + x + 1
+    @overload
+    def serial(self, x: Sequence[int], y: None = None) -> int: ...
+
+    @overload
+    def serial(self, x: int, y: int) -> int: ...
+
+    def serial(self, x: int | Sequence[int], y: int | None = None) -> int:
+        """Paper serial number ``m`` of cell ``(x, y)``: left to right, top to bottom, from 1.
+
+        Takes the cell as ``serial(x, y)`` or as one tuple, ``serial((x, y))``.
+        """
+        cell: Any = x if y is None else (x, y)
+        try:
+            cx, cy = (operator.index(v) for v in cell)
+        except (TypeError, ValueError):
+            got = repr(x) if y is None else f"{x!r}, {y!r}"
+            raise InputError(f"serial() takes x, y or one (x, y) cell, got {got}") from None
+        return cy * self.width + cx + 1
 
     def from_serial(self, m: int) -> Cell:
         """Cell ``(x, y)`` of serial number ``m`` (1-based)."""
