@@ -8,6 +8,7 @@ exit code 2.
 from __future__ import annotations
 
 import sys
+from typing import Annotated
 
 import typer
 
@@ -27,6 +28,38 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
+
+
+
+def _version_text() -> str:
+    """``agvplan X.Y.Z`` from the installed package metadata (the source's version otherwise)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return f"agvplan {version('agvplan')}"
+    except PackageNotFoundError:  # running from a source tree that was never installed
+        from agvplan import __version__
+
+        return f"agvplan {__version__}"
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        typer.echo(_version_text())
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_print_version, is_eager=True,
+                     help="Print the agvplan version and exit."),
+    ] = False,
+) -> None:
+    """AGV path planning on grid maps: ant colonies (TACA, IACA, IACA-ADPA), A*, scroll-window
+    local planning, multi-AGV time windows."""
+
 
 _MODULES = ("core", "demo", "paper", "dynamic", "fleet", "bench")
 
