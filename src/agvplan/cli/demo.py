@@ -1,29 +1,101 @@
-"""``agvplan demo``: the paper's scenario with every registered planner (issue 2, point 6).
+"""``agvplan demo``: the paper's scenario with every registered planner, then a small terminal.
 
 The colony comparison lives in :func:`run_colony_demo` so that further demo parts (e.g. the
-container terminal) can be added to :func:`demo_command` without touching it.
+container terminal) can be added to :func:`demo_command` without touching it. Every planner
+runs once untimed first (:func:`warm_up`), so the table shows planning time, not the numba
+kernels' first compilation; while anything compiles, :class:`CompileNotice` says so on stderr.
 """
 
 from __future__ import annotations
 
 import json
+import shutil
 import statistics
+import sys
+import threading
+import time
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any, TextIO
 
 import typer
+from numba.core import event as numba_event
 
 from agvplan.api import PAPER_GOAL, PAPER_START, builtin_map
 from agvplan.errors import InputError
-from agvplan.planners.base import registry
+from agvplan.grid import GridMap
+from agvplan.planners.base import Planner, registry
 from agvplan.result import PlanResult
 
-__all__ = ["comparison_table", "prepare_out_dir", "register", "run_colony_demo"]
+__all__ = [
+    "COMPILE_NOTICE",
+    "CompileNotice",
+    "comparison_table",
+    "compile_notice",
+    "prepare_out_dir",
+    "register",
+    "run_colony_demo",
+    "warm_up",
+    "wrap_items",
+]
 
 #: The paper's settings (SPEC 3): 100 ants, 150 iterations, on the classic 20x20 map.
+Cell = tuple[int, int]
+
 DEMO_MAP = "classic"
 DEMO_ANTS = 100
 DEMO_ITERATIONS = 150
+
+#: Printed on stderr when the first numba kernel of a run starts compiling.
+COMPILE_NOTICE = "agvplan: compiling the numba kernels once (about a minute; cached afterwards)..."
+
+
+class CompileNotice(numba_event.Listener):
+    """A listener for numba's ``numba:compile`` events: prints :data:`COMPILE_NOTICE` once, as
+    soon as a compilation has run for ``delay_s`` (loads from numba's on-disk cache are not
+    compilations, and a trivial re-typing that ends sooner stays silent too), and counts the
+    kernels compiled and the seconds spent.
+    """
+
+    def __init__(self, stream: TextIO | None = None, delay_s: float = 0.5) -> None:
+        self.stream = stream
+        self.delay_s = delay_s
+        self.compiled = 0
+        self.seconds = 0.0
+        self.announced = False
+        self._depth = 0  # kernels compile their callees inside their own compilation
+        self._t0 = 0.0
+        self._timer: threading.Timer | None = None
+
+    def _announce(self) -> None:
+        if not self.announced:
+            self.announced = True
+            print(COMPILE_NOTICE, file=self.stream or sys.stderr, flush=True)
+
+    def on_start(self, event: Any) -> None:
+        if self._depth == 0:
+            self._t0 = time.perf_counter()
+            self._timer = threading.Timer(self.delay_s, self._announce)
+            self._timer.daemon = True
+            self._timer.start()
+        self.compiled += 1
+        self._depth += 1
+
+    def on_end(self, event: Any) -> None:
+        self._depth -= 1
+        if self._depth == 0:
+            if self._timer is not None:
+                self._timer.cancel()
+            self.seconds += time.perf_counter() - self._t0
+
+
+@contextmanager
+def compile_notice(stream: TextIO | None = None) -> Iterator[CompileNotice]:
+    """Within the block, say on ``stream`` (default stderr) when numba starts compiling."""
+    notice = CompileNotice(stream)
+    with numba_event.install_listener("numba:compile", notice):
+        yield notice
 
 
 def prepare_out_dir(out_dir: str | Path) -> Path:
@@ -43,12 +115,32 @@ def _planner_order() -> list[str]:
     return (["astar"] if "astar" in names else []) + [n for n in names if n != "astar"]
 
 
-def run_colony_demo(out_dir: str | Path, *, seed: int = 0) -> list[PlanResult]:
+def warm_up(
+    planners: Sequence[Planner], grid: GridMap, start: Cell, goal: Cell, *, seed: int = 0
+) -> dict[str, float]:
+    """Run each planner once on the demo's own problem, untimed by the demo's table.
+
+    A planner's first call compiles (or loads from numba's cache) every kernel it uses; the
+    same call again runs them only. Returns the seconds of each warm-up run, by planner name.
+    """
+    seconds = {}
+    for planner in planners:
+        t0 = time.perf_counter()
+        planner.plan(grid, start, goal, seed=seed)
+        seconds[planner.name] = time.perf_counter() - t0
+    return seconds
+
+
+def run_colony_demo(
+    out_dir: str | Path, *, seed: int = 0, warm: dict[str, float] | None = None
+) -> list[PlanResult]:
     """Plan the paper's scenario with every registered planner, A* first.
 
     The classic 20x20 map, paper start (1, 19) -> goal (19, 1) (cells (0, 1) -> (18, 19)),
-    100 ants and 150 iterations where a planner takes them. Writes ``out_dir/demo.png`` (all
-    paths on the map) and ``out_dir/demo.json`` (the list of plan JSONs), both atomically.
+    100 ants and 150 iterations where a planner takes them. Each planner first runs once as a
+    warm-up (:func:`warm_up`; its seconds go into ``warm`` when given), so the results' run
+    times exclude kernel compilation. Writes ``out_dir/demo.png`` (all paths on the map, A* on
+    top) and ``out_dir/demo.json`` (the list of plan JSONs), both atomically.
 
     Returns
     -------
@@ -62,12 +154,16 @@ def run_colony_demo(out_dir: str | Path, *, seed: int = 0) -> list[PlanResult]:
     grid = builtin_map(DEMO_MAP)
     start, goal = grid.from_paper(*PAPER_START), grid.from_paper(*PAPER_GOAL)
     reg = registry()
-    results = []
+    planners = []
     for name in _planner_order():
         fields = reg[name].Params.model_fields
         params = {k: v for k, v in (("ants", DEMO_ANTS), ("iterations", DEMO_ITERATIONS))
                   if k in fields}
-        results.append(reg[name](**params).plan(grid, start, goal, seed=seed))
+        planners.append(reg[name](**params))
+    seconds = warm_up(planners, grid, start, goal, seed=seed)
+    if warm is not None:
+        warm.update(seconds)
+    results = [p.plan(grid, start, goal, seed=seed) for p in planners]
     write_text_atomic(out / "demo.json", json.dumps([r.to_dict() for r in results], indent=1))
     paths = {}
     for r in results:
@@ -75,11 +171,13 @@ def run_colony_demo(out_dir: str | Path, *, seed: int = 0) -> list[PlanResult]:
         if r.path:
             label = f"{r.algorithm}: L={r.length:.2f}, {r.turns} turns"
         paths[label] = r.path
+    reference = next((lab for lab, r in zip(paths, results, strict=True)
+                      if r.algorithm == "astar"), None)
     plot_paths(
         grid, paths, out / "demo.png",
         f"Paper scenario on {grid.name}: {DEMO_ANTS} ants, {DEMO_ITERATIONS} iterations, "
         f"seed {seed}",
-        start=start, goal=goal,
+        start=start, goal=goal, reference=reference,
     )
     return results
 
@@ -138,18 +236,28 @@ def demo_command(
     """
     from rich.console import Console
 
-    results = run_colony_demo(out, seed=seed)
-    console = Console()
-    console.print(comparison_table(results, "Paper scenario (classic 20x20, (1,19) -> (19,1))"))
-    console.print(f"wrote {out / 'demo.png'} and {out / 'demo.json'}", highlight=False)
-    if not terminal:
-        return
-    from agvplan.cli.terminal_demo import run_terminal_demo
+    from agvplan.cli.terminal_demo import wrap_items
 
-    console.print("\n[bold]Container terminal: many AGVs with time windows[/bold]")
-    d = run_terminal_demo(out, seed=seed)
-    console.print("\n".join(d["summary"]), highlight=False)
-    if not d["solved"] or d["collisions"]:
+    width = max(40, shutil.get_terminal_size().columns - 1)
+    console = Console(width=width + 1)
+    with compile_notice() as notice:
+        results = run_colony_demo(out, seed=seed)
+        console.print(comparison_table(results, "Paper scenario (classic 20x20, (1,19) -> "
+                                                "(19,1)); ms without compilation"))
+        for line in wrap_items(f"wrote {out}/", ["demo.png", "demo.json"], width):
+            console.print(line, highlight=False, markup=False)
+        if terminal:
+            from agvplan.cli.terminal_demo import run_terminal_demo
+
+            console.print("\n[bold]Container terminal: many AGVs with time windows[/bold]")
+            d = run_terminal_demo(out, seed=seed)
+            for head, phrases in d["summary_items"]:
+                for line in wrap_items(head, phrases, width):
+                    console.print(line, highlight=False, markup=False)
+    if notice.announced:
+        print(f"agvplan: compiled {notice.compiled} kernels in {notice.seconds:.0f} s "
+              "(cached for the next runs)", file=sys.stderr)
+    if terminal and (not d["solved"] or d["collisions"]):
         raise typer.Exit(1)
 
 

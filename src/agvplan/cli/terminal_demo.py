@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -21,9 +22,36 @@ from agvplan.fleet.schedule import atomic_write_text
 from agvplan.fleet.terminal import TerminalLayout, make_tasks, make_terminal, terminal_instance
 from agvplan.io.movingai import write_movingai_map
 
-__all__ = ["run_terminal_demo", "manned_vehicles"]
+__all__ = ["conflict_phrases", "manned_vehicles", "run_terminal_demo", "wrap_items"]
 
 Cell = tuple[int, int]
+
+
+def wrap_items(head: str, phrases: Sequence[str], width: int, indent: str = "    ") -> list[str]:
+    """``head: phrase, phrase, ...`` in lines of at most ``width`` characters, broken only
+    between phrases (a phrase longer than a line gets a line of its own)."""
+    lines: list[str] = []
+    line = f"{head}:"
+    for i, phrase in enumerate(phrases):
+        piece = phrase + ("," if i < len(phrases) - 1 else "")
+        if len(line) + 1 + len(piece) > width:
+            lines.append(line)
+            line = indent + piece
+        else:
+            line = f"{line} {piece}"
+    lines.append(line)
+    return lines
+
+
+#: Readable names of the ITW conflict counters (``conflicts_resolved`` of the fleet metrics).
+_CONFLICT_WORDS = {"node": "node", "swap": "swap", "crossing": "crossing",
+                   "by_wait": "by waiting", "by_reroute": "by re-routing"}
+
+
+def conflict_phrases(counts: dict[str, int]) -> list[str]:
+    """The fleet's ``conflicts_resolved`` counters as phrases, e.g. ``["6 node", "1 swap",
+    "0 crossing", "2 by waiting", "5 by re-routing"]``."""
+    return [f"{v} {_CONFLICT_WORDS.get(k, k.replace('_', ' '))}" for k, v in counts.items()]
 
 
 def manned_vehicles(layout: TerminalLayout, start_times: tuple[int, int] = (8, 30)):
@@ -66,7 +94,8 @@ def run_terminal_demo(
     Returns
     -------
     dict
-        ``summary`` (printable lines), the plan and execution metrics and the files written.
+        ``summary`` (one line per topic), ``summary_items`` (the same as ``(head, phrases)``
+        pairs, for :func:`wrap_items`), the plan and execution metrics and the files written.
     """
     t0 = time.perf_counter()
     out = Path(out_dir)
@@ -105,7 +134,10 @@ def run_terminal_demo(
     # figures (this module is part of the CLI layer, which may draw)
     from agvplan.viz.fleet import animate_fleet, plot_terminal
 
-    plot_terminal(layout, out / "terminal.png", result.paths())
+    plot_terminal(layout, out / "terminal.png", result.paths(),
+                  ids=[str(a.spec.id).removeprefix("agv") for a in result.agents],
+                  title=f"{layout.grid.name}: {cranes} quay cranes, {blocks} yard blocks, "
+                  f"ITW routes of {agvs} AGVs (as planned)")
     files.append("terminal.png")
     if gif:
         ids = [str(a.spec.id).removeprefix("agv") for a in result.agents if a.solved]
@@ -115,22 +147,25 @@ def run_terminal_demo(
     m = result.metrics()
     e = ex.metrics
     g = layout.grid
-    summary = [
-        f"terminal {g.width}x{g.height}: {cranes} quay cranes, {blocks} yard blocks, "
-        f"{agvs} AGVs, {tasks} container moves",
-        f"ITW ({planner}): {m['n_solved']}/{m['n_agents']} AGVs scheduled, makespan "
-        f"{m['makespan']}, sum of costs {m['sum_of_costs']} (lower bound "
-        f"{m['sum_of_costs_lower_bound']}), total wait {m['total_wait']}, planning "
-        f"{m['planning_time_s']:.2f} s",
-        f"conflicts resolved: {m['conflicts_resolved']}",
-        f"execution (delay p={delay_prob}, 2 manned vehicles): {e['completed']}/{e['n_agents']} "
-        f"arrived, collisions {e['collisions']}, makespan {e['makespan']} (planned "
-        f"{e['planned_makespan']}), delays cost {e['delay_cost']} steps ({local} mode)",
-        f"files in {out}/: {', '.join(files + ['report.md'])}",
+    items = [
+        (f"terminal {g.width}x{g.height}",
+         [f"{cranes} quay cranes", f"{blocks} yard blocks", f"{agvs} AGVs",
+          f"{tasks} container moves"]),
+        (f"ITW plan ({planner})",
+         [f"{m['n_solved']}/{m['n_agents']} AGVs scheduled", f"makespan {m['makespan']}",
+          f"sum of costs {m['sum_of_costs']} (lower bound {m['sum_of_costs_lower_bound']})",
+          f"total wait {m['total_wait']}", f"planning {m['planning_time_s']:.2f} s"]),
+        ("conflicts resolved", conflict_phrases(m["conflicts_resolved"])),
+        (f"execution (delay p={delay_prob}, 2 manned vehicles, {local} mode)",
+         [f"{e['completed']}/{e['n_agents']} arrived", f"collisions {e['collisions']}",
+          f"makespan {e['makespan']} (planned {e['planned_makespan']})",
+          f"delays cost {e['delay_cost']} steps"]),
     ]
     if "events" in e:
-        summary.insert(-1, "scroll-window decisions: "
-                       + ", ".join(f"{k} {v}" for k, v in e["events"].items()))
+        items.append(("scroll-window decisions",
+                      [f"{k.replace('_', ' ')} {v}" for k, v in e["events"].items()]))
+    items.append((f"files in {out}/", files + ["report.md"]))
+    summary = [f"{head}: {', '.join(parts)}" for head, parts in items]
     report = [
         "# agvplan terminal demo",
         "",
@@ -170,6 +205,7 @@ def run_terminal_demo(
     files.append("report.md")
     return {
         "summary": summary,
+        "summary_items": items,
         "out_dir": str(out),
         "files": files,
         "plan": m,

@@ -85,6 +85,27 @@ def plot_simulation(ax: Axes, res: SimResult, grid: GridMap, title: str | None =
 
 
 
+def _animation_legend(ax: Axes) -> None:
+    """Explain the animation's symbols (proxy artists, drawn outside the map on the right)."""
+    from matplotlib.lines import Line2D
+
+    col = _OBS_COLORS[0]
+    handles = [
+        Line2D([], [], color="#999999", ls="--", lw=1.2, label="global path P"),
+        Line2D([], [], color="#56B4E9", lw=1.0, label="current plan"),
+        Line2D([], [], color="#009E73", lw=1.8, label="scroll window"),
+        Line2D([], [], marker="o", ls="-", color="#0072B2", markersize=9,
+               markeredgecolor="black", lw=2.2, label="AGV and its trail"),
+        Line2D([], [], marker="s", ls="", color=col, markersize=9,
+               label="moving obstacle\n(one colour each)"),
+        Line2D([], [], marker=".", ls=":", color=col, lw=1.5, label="its predicted track"),
+        Line2D([], [], marker="*", ls="", color="#d73027", markersize=12,
+               markeredgecolor="black", label="goal"),
+    ]
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7,
+              framealpha=0.9)
+
+
 def animate(res: SimResult, grid: GridMap, out_gif: str | Path, *, fps: float = 4.0,
             dpi: int = 80) -> Path:
     """Write the run as an animated GIF (one frame per step; needs ``record=True``).
@@ -103,7 +124,7 @@ def animate(res: SimResult, grid: GridMap, out_gif: str | Path, *, fps: float = 
         raise InputError("the run was not recorded (simulate with record=True)")
     frames = []
     for rec in res.records:
-        fig = Figure(figsize=(6.4, 6.0))
+        fig = Figure(figsize=(8.8, 6.0), layout="constrained")
         canvas = FigureCanvasAgg(fig)
         ax = fig.add_subplot(1, 1, 1)
         plot_grid(ax, grid, gridlines=True)
@@ -126,8 +147,9 @@ def animate(res: SimResult, grid: GridMap, out_gif: str | Path, *, fps: float = 
         ax.plot([rec.agv[0]], [rec.agv[1]], "o", color="#0072B2", markersize=10,
                 markeredgecolor="black", zorder=6)
         plot_markers(ax, None, tuple(res.scenario["goal"]))
-        ax.set_title(f"{res.scenario.get('name', '')}  t = {rec.t}: {rec.label}",
-                     fontsize="small")
+        ax.set_title(f"{res.scenario.get('name', '')}: one AGV among moving obstacles, "
+                     f"scroll window + PSO\nt = {rec.t}: {rec.label}", fontsize="small")
+        _animation_legend(ax)
         canvas.draw()
         buf = np.asarray(canvas.buffer_rgba())
         frames.append(Image.fromarray(buf[:, :, :3].copy()).convert("P", palette=Image.Palette.ADAPTIVE))

@@ -33,9 +33,43 @@ def _at(path: Sequence[Cell], t: int) -> Cell:
     return path[min(t, len(path) - 1)]
 
 
+#: Line style per group of ten AGVs (tab10 colours repeat after ten).
+_LINESTYLES = ("-", "--", "-.", ":")
+
+
 def _colors(n: int) -> list[Any]:
     cmap = matplotlib.colormaps["tab20" if n > 10 else "tab10"]
     return [cmap(i % cmap.N) for i in range(n)]
+
+
+def _gif_title(title: str, grid: GridMap, n_agvs: int, horizon: int, n_obstacles: int,
+               step: int) -> str:
+    """The caller's title over a line that says what the animation shows."""
+    what = f"{n_agvs} AGVs on {grid.name} ({grid.width}x{grid.height}), {horizon - 1} time steps"
+    if n_obstacles:
+        what += f", {n_obstacles} moving obstacles"
+    if step > 1:
+        what += f" (every {step}th step shown)"
+    return f"{title}\n{what}" if title else what
+
+
+def _symbol_legend(ax: Any, trail: int, obstacles: bool) -> None:
+    """Explain the GIF's symbols (proxy artists: the frames' own artists come and go)."""
+    from matplotlib.lines import Line2D
+
+    grey = "#7f7f7f"
+    handles = [
+        Line2D([], [], marker="o", ls="", markersize=10, markerfacecolor=grey,
+               markeredgecolor="black", label="AGV (number: its id)"),
+        Line2D([], [], marker="o", ls="", markersize=10, markerfacecolor=grey,
+               markeredgecolor="red", markeredgewidth=2.0, label="AGV waiting (red ring)"),
+        Line2D([], [], color=grey, alpha=0.45, linewidth=2, label=f"its last {trail} steps"),
+    ]
+    if obstacles:
+        handles.append(Line2D([], [], marker="s", ls="", markersize=9, color="black",
+                              label="manned vehicle /\nmoving obstacle"))
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7,
+              framealpha=0.9)
 
 
 def animate_fleet(
@@ -76,11 +110,13 @@ def animate_fleet(
     ids = list(ids) if ids is not None else list(range(len(paths)))
     colors = _colors(len(paths))
     fig, ax = new_map_figure(grid, max_inches=max_inches)
+    fig.set_size_inches(fig.get_size_inches() + (2.2, 0.3))
     fig.set_dpi(80)
+    fig.set_layout_engine("constrained")
     canvas = FigureCanvasAgg(fig)
     plot_grid(ax, grid)
-    if title:
-        ax.set_title(title, fontsize=9)
+    ax.set_title(_gif_title(title, grid, len(live), horizon, len(obstacles), step), fontsize=9)
+    _symbol_legend(ax, trail, bool(obstacles))
     clock = ax.text(0.01, 0.99, "", transform=ax.transAxes, ha="left", va="top", fontsize=8,
                     zorder=8, bbox={"facecolor": "white", "alpha": 0.8, "pad": 1.5})
     canvas.draw()
@@ -125,8 +161,25 @@ def animate_fleet(
     return out
 
 
-def plot_terminal(layout: Any, out: str | Path, paths: Sequence[Sequence[Cell]] = ()) -> Path:
-    """The terminal layout: zones, yard blocks, QC and block handover points, depots, routes."""
+def _route_offsets(n: int) -> list[float]:
+    """Small diagonal shifts (fractions of a cell) that keep overlapping routes apart."""
+    step = min(0.12, 0.6 / max(n, 1))
+    return [(i - (n - 1) / 2) * step for i in range(n)]
+
+
+def plot_terminal(
+    layout: Any,
+    out: str | Path,
+    paths: Sequence[Sequence[Cell]] = (),
+    *,
+    ids: Sequence[Any] | None = None,
+    title: str | None = None,
+) -> Path:
+    """The terminal layout: zones, yard blocks, QC and block handover points, depots and one
+    route per AGV (legend entry ``AGV <id>`` each; ``ids`` default to 0, 1, ...).
+
+    Routes are shifted by a fraction of a cell each so that shared lanes show every AGV.
+    """
     grid = layout.grid
     fig, ax = new_map_figure(grid, max_inches=9.0)
     plot_grid(ax, grid)
@@ -140,11 +193,6 @@ def plot_terminal(layout: Any, out: str | Path, paths: Sequence[Sequence[Cell]] 
     for x0, y0, x1, y1 in layout.blocks:
         ax.add_patch(Rectangle((x0 - 0.5, y0 - 0.5), x1 - x0 + 1, y1 - y0 + 1, fill=False,
                                edgecolor="#8b4513", linewidth=1.5, zorder=3))
-    colors = _colors(len(paths))
-    for i, p in enumerate(paths):
-        if p:
-            ax.plot([c[0] for c in p], [c[1] for c in p], "-", color=colors[i], linewidth=1.2,
-                    alpha=0.8, zorder=4)
     qx, qy = zip(*layout.qc_points, strict=True)
     ax.scatter(qx, qy, marker="s", s=60, color="tab:blue", zorder=5, label="QC handover")
     bp = [p for pts in layout.block_points for p in pts]
@@ -154,8 +202,19 @@ def plot_terminal(layout: Any, out: str | Path, paths: Sequence[Sequence[Cell]] 
     n_dep = max(len(paths), 1)
     dx, dy = zip(*layout.depots[:n_dep], strict=True)
     ax.scatter(dx, dy, marker="o", s=25, color="tab:green",
-               zorder=5, label="AGV depot")
-    ax.legend(loc="lower left", fontsize=7, framealpha=0.9)
-    ax.set_title(f"{grid.name}: {len(layout.qc_points)} quay cranes, {len(layout.blocks)} blocks",
-                 fontsize=9)
+               zorder=5, label="AGV depot (with its id)")
+    ids = list(ids) if ids is not None else list(range(len(paths)))
+    colors = _colors(len(paths))
+    for i, (p, off) in enumerate(zip(paths, _route_offsets(len(paths)), strict=True)):
+        if p:
+            ax.plot([c[0] + off for c in p], [c[1] + off for c in p],
+                    _LINESTYLES[(i // 10) % len(_LINESTYLES)], color=colors[i],
+                    linewidth=1.4, alpha=0.9, zorder=4, label=f"AGV {ids[i]}")
+    for i, (x, y) in enumerate(layout.depots[: len(paths)]):
+        ax.text(x, y + 0.45, str(ids[i]), ha="center", va="top", fontsize=7, color=colors[i],
+                fontweight="bold", zorder=6)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, framealpha=0.9,
+              title="routes and points", title_fontsize=7)
+    ax.set_title(title or f"{grid.name}: {len(layout.qc_points)} quay cranes, "
+                 f"{len(layout.blocks)} blocks, planned routes of {len(paths)} AGVs", fontsize=9)
     return save_figure(fig, out)

@@ -43,6 +43,8 @@ Cell = Sequence[int]
 #: Distinct colours and line styles for several paths on one map (colour-blind friendly).
 _COLORS = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#F0E442")
 _STYLES = ("-", "--", "-.", ":")
+#: Colour of a reference path (the exact optimum) drawn over the others.
+REFERENCE_COLOR = "#000000"
 
 
 def check_figure_path(path: str | Path) -> Path:
@@ -170,10 +172,13 @@ def plot_paths(
     *,
     start: Cell | None = None,
     goal: Cell | None = None,
+    reference: str | None = None,
 ) -> Path:
     """Several labelled paths on one map (distinct colours and dash styles); returns the file.
 
-    ``start`` and ``goal`` default to the ends of the first non-empty path.
+    ``start`` and ``goal`` default to the ends of the first non-empty path. The path labelled
+    ``reference`` (e.g. the A* optimum) is drawn last, on top of the others, as a thin black
+    line with a dot on every cell, so that it stays visible where other paths follow it.
     """
     fig, ax = new_map_figure(grid)
     plot_grid(ax, grid)
@@ -181,11 +186,22 @@ def plot_paths(
     if first is not None:
         start = first[0] if start is None else start
         goal = first[-1] if goal is None else goal
-    for i, (label, path) in enumerate(paths.items()):
-        plot_path(ax, path, label, color=_COLORS[i % len(_COLORS)],
-                  linestyle=_STYLES[i % len(_STYLES)], alpha=0.9)
+    colors = [c for c in _COLORS if reference is None or c != REFERENCE_COLOR]
+    others = [(label, path) for label, path in paths.items() if label != reference]
+    for i, (label, path) in enumerate(others):
+        plot_path(ax, path, label, color=colors[i % len(colors)],
+                  linestyle=_STYLES[i % len(_STYLES)], alpha=0.9, linewidth=2.4, zorder=2)
+    if reference is not None and reference in paths:
+        plot_path(ax, paths[reference], reference, color=REFERENCE_COLOR, linewidth=1.3,
+                  marker="o", markersize=3.2, markerfacecolor="white", zorder=4)
     plot_markers(ax, start, goal)
     if title:
         ax.set_title(title)
-    _legend(ax)
+    handles, labels = ax.get_legend_handles_labels()
+    if reference in labels:  # the reference first in the legend, as in the tables
+        k = labels.index(reference)
+        handles.insert(0, handles.pop(k))
+        labels.insert(0, labels.pop(k))
+    ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize="small",
+              framealpha=0.9)
     return save_figure(fig, path_png)

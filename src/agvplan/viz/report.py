@@ -58,9 +58,12 @@ def plot_gap_boxes(summary: Summary, path: Path) -> Path | None:
             patch.set_facecolor(colors[lab])
             patch.set_alpha(0.7)
         ax.set_xticks(range(1, len(labels) + 1), labels, rotation=35, ha="right", fontsize=8)
-        ax.set_title(m, fontsize=10)
+        ax.set_title(f"map {m}", fontsize=10)
+        ax.set_xlabel("algorithm")
         ax.set_ylabel("gap to optimum [%]")
         ax.grid(axis="y", alpha=0.3)
+    fig.suptitle("Gap to the A* optimum per algorithm (solved runs; box: quartiles, "
+                 "whiskers: 1.5 IQR, circles: outliers)", fontsize=10)
     return save_figure(fig, path)
 
 
@@ -81,9 +84,12 @@ def plot_success(summary: Summary, path: Path) -> Path | None:
     ax.bar(x - 0.2, np.asarray(solved) * 100, 0.4, label="solved")
     ax.bar(x + 0.2, np.asarray(optimal) * 100, 0.4, label="optimal (gap 0)")
     ax.set_xticks(x, labels, rotation=35, ha="right", fontsize=8)
+    ax.set_xlabel("algorithm")
     ax.set_ylabel("runs [%]")
+    ax.set_title("Share of runs solved and solved optimally, per algorithm (all maps)",
+                 fontsize=10)
     ax.set_ylim(0, 105)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.grid(axis="y", alpha=0.3)
     return save_figure(fig, path)
 
@@ -113,6 +119,8 @@ def plot_runtime_scaling(summary: Summary, path: Path) -> Path | None:
     ax.set_yscale("log")
     ax.set_xlabel("map size [cells]")
     ax.set_ylabel("run time [s]")
+    ax.set_title("Run time against map size (log-log; dots: runs, line: fit, slope: "
+                 "exponent)", fontsize=10)
     ax.grid(which="both", alpha=0.3)
     ax.legend(fontsize=7)
     return save_figure(fig, path)
@@ -134,11 +142,13 @@ def plot_convergence(summary: Summary, path: Path) -> Path | None:
             ax.plot(it, c["best_so_far"], color=colors[lab], label=f"{lab} (n={c['runs']})")
             ax.plot(it[: len(c["iteration_best"])], c["iteration_best"], color=colors[lab],
                     ls="--", alpha=0.5)
-        ax.set_title(m, fontsize=10)
+        ax.set_title(f"map {m}", fontsize=10)
         ax.set_xlabel("iteration")
         ax.set_ylabel("length / optimum")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
+    fig.suptitle("Convergence: mean best-so-far (solid) and iteration-best (dashed) "
+                 "path length / optimum", fontsize=10)
     return save_figure(fig, path)
 
 
