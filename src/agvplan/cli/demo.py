@@ -37,7 +37,6 @@ __all__ = [
     "register",
     "run_colony_demo",
     "warm_up",
-    "wrap_items",
 ]
 
 #: The paper's settings (SPEC 3): 100 ants, 150 iterations, on the classic 20x20 map.
@@ -91,9 +90,11 @@ class CompileNotice(numba_event.Listener):
 
 
 @contextmanager
-def compile_notice(stream: TextIO | None = None) -> Iterator[CompileNotice]:
-    """Within the block, say on ``stream`` (default stderr) when numba starts compiling."""
-    notice = CompileNotice(stream)
+def compile_notice(
+    stream: TextIO | None = None, delay_s: float = 0.5
+) -> Iterator[CompileNotice]:
+    """Within the block, say on ``stream`` (default stderr) when numba is compiling."""
+    notice = CompileNotice(stream, delay_s)
     with numba_event.install_listener("numba:compile", notice):
         yield notice
 

@@ -30,9 +30,9 @@ from agvplan.io.atomic import atomic_path  # noqa: E402
 from agvplan.viz.plot import plot_grid, plot_markers, plot_path, save_figure  # noqa: E402
 
 if TYPE_CHECKING:
-    from agvplan.dynamic.simulate import SimResult
+    from agvplan.dynamic.simulate import SimResult, StepRecord
 
-__all__ = ["animate", "dynamic_figure", "plot_simulation"]
+__all__ = ["animate", "animation_frame", "dynamic_figure", "plot_simulation"]
 
 _OBS_COLORS = ("#D55E00", "#CC79A7", "#E69F00", "#56B4E9", "#009E73", "#F0E442")
 #: Marker per decision kind.
@@ -106,6 +106,38 @@ def _animation_legend(ax: Axes) -> None:
               framealpha=0.9)
 
 
+def animation_frame(res: SimResult, grid: GridMap, rec: StepRecord) -> Figure:
+    """One frame of :func:`animate`: the map, the global path, the current plan, the scroll
+    window, the obstacles with their predicted tracks, the AGV's trail, the decision in the
+    title and a legend of the symbols."""
+    fig = Figure(figsize=(8.8, 6.0), layout="constrained")
+    ax = fig.add_subplot(1, 1, 1)
+    plot_grid(ax, grid, gridlines=True)
+    plot_path(ax, res.global_path, None, color="#999999", linestyle="--", linewidth=1.2)
+    plot_path(ax, rec.route, None, color="#56B4E9", linewidth=1.0)
+    x0, x1, y0, y1 = rec.bounds
+    ax.add_patch(Rectangle((x0 - 0.5, y0 - 0.5), x1 - x0 + 1, y1 - y0 + 1, fill=False,
+                           edgecolor="#009E73", linewidth=1.8, linestyle="-"))
+    for i, (oid, cells) in enumerate(res.obstacles.items()):
+        col = _OBS_COLORS[i % len(_OBS_COLORS)]
+        c = cells[rec.t] if rec.t < len(cells) else None
+        if c is not None:
+            ax.add_patch(Rectangle((c[0] - 0.45, c[1] - 0.45), 0.9, 0.9, color=col))
+        pred = rec.predicted.get(oid)
+        if pred and len(pred) > 1:
+            ax.plot([q[0] for q in pred], [q[1] for q in pred], ":", color=col,
+                    marker=".", linewidth=1.5)
+    trail = res.agv[: rec.t + 1]
+    plot_path(ax, trail, None, color="#0072B2", linewidth=2.2)
+    ax.plot([rec.agv[0]], [rec.agv[1]], "o", color="#0072B2", markersize=10,
+            markeredgecolor="black", zorder=6)
+    plot_markers(ax, None, tuple(res.scenario["goal"]))
+    ax.set_title(f"{res.scenario.get('name', '')}: one AGV among moving obstacles, "
+                 f"scroll window + PSO\nt = {rec.t}: {rec.label}", fontsize="small")
+    _animation_legend(ax)
+    return fig
+
+
 def animate(res: SimResult, grid: GridMap, out_gif: str | Path, *, fps: float = 4.0,
             dpi: int = 80) -> Path:
     """Write the run as an animated GIF (one frame per step; needs ``record=True``).
@@ -124,32 +156,8 @@ def animate(res: SimResult, grid: GridMap, out_gif: str | Path, *, fps: float = 
         raise InputError("the run was not recorded (simulate with record=True)")
     frames = []
     for rec in res.records:
-        fig = Figure(figsize=(8.8, 6.0), layout="constrained")
+        fig = animation_frame(res, grid, rec)
         canvas = FigureCanvasAgg(fig)
-        ax = fig.add_subplot(1, 1, 1)
-        plot_grid(ax, grid, gridlines=True)
-        plot_path(ax, res.global_path, None, color="#999999", linestyle="--", linewidth=1.2)
-        plot_path(ax, rec.route, None, color="#56B4E9", linewidth=1.0)
-        x0, x1, y0, y1 = rec.bounds
-        ax.add_patch(Rectangle((x0 - 0.5, y0 - 0.5), x1 - x0 + 1, y1 - y0 + 1, fill=False,
-                               edgecolor="#009E73", linewidth=1.8, linestyle="-"))
-        for i, (oid, cells) in enumerate(res.obstacles.items()):
-            col = _OBS_COLORS[i % len(_OBS_COLORS)]
-            c = cells[rec.t] if rec.t < len(cells) else None
-            if c is not None:
-                ax.add_patch(Rectangle((c[0] - 0.45, c[1] - 0.45), 0.9, 0.9, color=col))
-            pred = rec.predicted.get(oid)
-            if pred and len(pred) > 1:
-                ax.plot([q[0] for q in pred], [q[1] for q in pred], ":", color=col,
-                        marker=".", linewidth=1.5)
-        trail = res.agv[: rec.t + 1]
-        plot_path(ax, trail, None, color="#0072B2", linewidth=2.2)
-        ax.plot([rec.agv[0]], [rec.agv[1]], "o", color="#0072B2", markersize=10,
-                markeredgecolor="black", zorder=6)
-        plot_markers(ax, None, tuple(res.scenario["goal"]))
-        ax.set_title(f"{res.scenario.get('name', '')}: one AGV among moving obstacles, "
-                     f"scroll window + PSO\nt = {rec.t}: {rec.label}", fontsize="small")
-        _animation_legend(ax)
         canvas.draw()
         buf = np.asarray(canvas.buffer_rgba())
         frames.append(Image.fromarray(buf[:, :, :3].copy()).convert("P", palette=Image.Palette.ADAPTIVE))

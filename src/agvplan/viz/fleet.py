@@ -16,7 +16,9 @@ import matplotlib
 matplotlib.use("Agg")
 
 import numpy as np  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
 from agvplan.errors import InputError  # noqa: E402
@@ -24,7 +26,7 @@ from agvplan.grid import GridMap  # noqa: E402
 from agvplan.io.atomic import atomic_path  # noqa: E402
 from agvplan.viz.plot import new_map_figure, plot_grid, save_figure  # noqa: E402
 
-__all__ = ["animate_fleet", "plot_terminal"]
+__all__ = ["animate_fleet", "fleet_gif_figure", "plot_terminal"]
 
 Cell = tuple[int, int]
 
@@ -53,7 +55,7 @@ def _gif_title(title: str, grid: GridMap, n_agvs: int, horizon: int, n_obstacles
     return f"{title}\n{what}" if title else what
 
 
-def _symbol_legend(ax: Any, trail: int, obstacles: bool) -> None:
+def _symbol_legend(ax: Axes, trail: int, obstacles: bool) -> None:
     """Explain the GIF's symbols (proxy artists: the frames' own artists come and go)."""
     from matplotlib.lines import Line2D
 
@@ -70,6 +72,23 @@ def _symbol_legend(ax: Any, trail: int, obstacles: bool) -> None:
                               label="manned vehicle /\nmoving obstacle"))
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7,
               framealpha=0.9)
+
+
+def fleet_gif_figure(
+    grid: GridMap, title: str, *, trail: int = 6, obstacles: bool = False,
+    max_inches: float = 6.0,
+) -> tuple[Figure, Axes]:
+    """The static part of every frame of :func:`animate_fleet`: the map, the title and the
+    legend of the symbols (AGV disc with its id, waiting ring, trail, moving obstacle)."""
+    fig, ax = new_map_figure(grid, max_inches=max_inches)
+    w, h = fig.get_size_inches()
+    fig.set_size_inches(float(w) + 2.2, float(h) + 0.3)  # room for the legend
+    fig.set_dpi(80)
+    fig.set_layout_engine("constrained")
+    plot_grid(ax, grid)
+    ax.set_title(title, fontsize=9)
+    _symbol_legend(ax, trail, obstacles)
+    return fig, ax
 
 
 def animate_fleet(
@@ -109,14 +128,11 @@ def animate_fleet(
         times.append(horizon - 1)
     ids = list(ids) if ids is not None else list(range(len(paths)))
     colors = _colors(len(paths))
-    fig, ax = new_map_figure(grid, max_inches=max_inches)
-    fig.set_size_inches(fig.get_size_inches() + (2.2, 0.3))
-    fig.set_dpi(80)
-    fig.set_layout_engine("constrained")
+    fig, ax = fleet_gif_figure(
+        grid, _gif_title(title, grid, len(live), horizon, len(obstacles), step),
+        trail=trail, obstacles=bool(obstacles), max_inches=max_inches,
+    )
     canvas = FigureCanvasAgg(fig)
-    plot_grid(ax, grid)
-    ax.set_title(_gif_title(title, grid, len(live), horizon, len(obstacles), step), fontsize=9)
-    _symbol_legend(ax, trail, bool(obstacles))
     clock = ax.text(0.01, 0.99, "", transform=ax.transAxes, ha="left", va="top", fontsize=8,
                     zorder=8, bbox={"facecolor": "white", "alpha": 0.8, "pad": 1.5})
     canvas.draw()
