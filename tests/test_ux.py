@@ -305,3 +305,16 @@ def test_bench_report_plots_have_titles_and_labels(tmp_path, captured):
         assert len(title) > 10, fn.__name__  # says what the plot shows, not just a map name
         for ax in fig.axes:
             assert ax.get_xlabel() and ax.get_ylabel(), fn.__name__
+
+
+@pytest.mark.parametrize("command", [["demo"], ["scen"], ["paper"]])
+def test_help_paragraphs_fill_80_columns(command, capsys, monkeypatch):
+    """Help paragraphs are reflowed to the terminal: only a paragraph's last line is short."""
+    monkeypatch.setenv("COLUMNS", "80")
+    code, out, _ = run_cli([*command, "--help"], capsys)
+    assert code == 0
+    prose = out.split("╭")[0].split("Usage:")[1].split("\n", 1)[1]
+    for para in re.split(r"\n\s*\n", prose):
+        lines = [ln.rstrip() for ln in para.splitlines() if ln.strip()]
+        assert all(len(ln) <= 80 for ln in lines)
+        assert all(len(ln) >= 55 for ln in lines[:-1]), lines  # no ragged mid-phrase breaks

@@ -7,6 +7,7 @@ exit code 2.
 
 from __future__ import annotations
 
+import inspect
 import sys
 from typing import Annotated
 
@@ -78,6 +79,31 @@ def _register_all() -> None:
 
 
 _register_all()
+
+
+def _reflow(text: str) -> str:
+    """Join the lines of each help paragraph, so the terminal wraps it at its own width (typer
+    keeps a docstring's line breaks). Paragraphs with list or indented lines stay as written."""
+    paragraphs = inspect.cleandoc(text).split("\n\n")
+    keep = ("-", "*", "|", " ", "\b")
+    return "\n\n".join(
+        p if any(line.startswith(keep) for line in p.splitlines()) else " ".join(p.split("\n"))
+        for p in paragraphs
+    )
+
+
+def _reflow_help(group: typer.Typer) -> None:
+    """Apply :func:`_reflow` to the help of every command and sub-group of ``group``."""
+    for info in group.registered_commands:
+        doc = info.help or inspect.getdoc(info.callback)
+        if doc:
+            info.help = _reflow(doc)
+    for ginfo in group.registered_groups:
+        if ginfo.typer_instance is not None:
+            _reflow_help(ginfo.typer_instance)
+
+
+_reflow_help(app)
 
 
 def fail(message: str, code: int = 2) -> None:

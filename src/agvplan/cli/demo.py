@@ -228,7 +228,7 @@ def demo_command(
     Part 1: the classic 20x20 map shipped with agvplan, paper start (1,19) -> goal (19,1),
     100 ants, 150 iterations, every planner; prints a comparison and writes demo.png and
     demo.json. 'arrive %' is the mean share of ants reaching the goal per iteration; I_conv
-    is the first iteration that found the final best path (SPEC 9).
+    is the first iteration that found the final best path.
 
     Part 2 (--terminal, default): a generated automated container terminal, a handful of AGVs
     serving quay cranes and yard blocks, ITW planning with time windows, execution with random

@@ -1,4 +1,4 @@
-"""The terminal demo (issue 5, point 8): a small generated container terminal, a handful of
+"""The terminal demo: a small generated container terminal, a handful of
 AGVs serving quay cranes and yard blocks, ITW planning, execution with random delays and two
 manned vehicles crossing the apron, and a folder with the GIF, the schedule and a short report.
 
