@@ -35,6 +35,21 @@ def _q(v: list[float], q: float) -> float | None:
     return s[min(len(s) - 1, int(q * len(s)))]
 
 
+def unforeseeable_collisions(res) -> int:
+    """Collisions with an obstacle that appeared (was off the map the step before, or is there
+    from step 0) on the cell the AGV occupies: no planner can see it coming, so the benchmark
+    reports these scenarios apart from the collisions a planner could have avoided."""
+    n = 0
+    for c in res.collision_log:
+        t, cells = c["t"], res.obstacles[c["obstacle"]]
+        now = cells[t] if t < len(cells) else None
+        before = cells[t - 1] if 0 < t <= len(cells) else None
+        if now is not None and now == res.agv[min(t, len(res.agv) - 1)] and (
+                t == 0 or before is None):
+            n += 1
+    return n
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--count", type=int, default=1000, help="number of scenarios (1000)")
@@ -57,6 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     t_gen = time.perf_counter() - t0
     times: dict[str, list[float]] = {"plain": [], "pso": [], "global": []}
     reached = collision_free = 0
+    unforeseeable = 0  # scenarios whose every collision is an obstacle appearing on the AGV
     extra: list[float] = []
     steps = 0
     t0 = time.perf_counter()
@@ -67,6 +83,7 @@ def main(argv: list[str] | None = None) -> int:
             times[k].extend(v)
         reached += res.reached
         collision_free += res.collisions == 0
+        unforeseeable += res.collisions > 0 and unforeseeable_collisions(res) == res.collisions
         steps += res.steps
         if res.reached and res.metrics.get("extra_length") is not None:
             extra.append(res.metrics["extra_length"])
@@ -81,6 +98,9 @@ def main(argv: list[str] | None = None) -> int:
                             "p95": 1e3 * _q(v, 0.95) if v else None}
                         for k, v in times.items()},
         "collision_free_rate": collision_free / n,
+        "unforeseeable_collision_scenarios": unforeseeable,
+        "collision_free_rate_avoidable": (collision_free / (n - unforeseeable)
+                                          if n > unforeseeable else None),
         "reached_rate": reached / n,
         "extra_length": {"mean": statistics.fmean(extra) if extra else None,
                          "median": statistics.median(extra) if extra else None,
@@ -100,7 +120,11 @@ def main(argv: list[str] | None = None) -> int:
           f"(n={dm['plain']['n']}, target < 1 ms), with PSO {f(dm['pso']['median'])} ms "
           f"(n={dm['pso']['n']}, target < 10 ms), with a global re-plan "
           f"{f(dm['global']['median'])} ms (n={dm['global']['n']})")
-    print(f"collision-free {summary['collision_free_rate']:.1%}, reached "
+    if unforeseeable:
+        print(f"{unforeseeable} scenario(s) collided only with an obstacle appearing on the "
+              "AGV's own cell, which no planner can avoid; collision-free among the other "
+              f"{n - unforeseeable}: {summary['collision_free_rate_avoidable']:.1%}")
+    print(f"collision-free {summary['collision_free_rate']:.1%} of all, reached "
           f"{summary['reached_rate']:.1%}, extra length mean {f(summary['extra_length']['mean'])}"
           f" median {f(summary['extra_length']['median'])}")
     if args.out is not None:

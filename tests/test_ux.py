@@ -318,3 +318,28 @@ def test_help_paragraphs_fill_80_columns(command, capsys, monkeypatch):
         lines = [ln.rstrip() for ln in para.splitlines() if ln.strip()]
         assert all(len(ln) <= 80 for ln in lines)
         assert all(len(ln) >= 55 for ln in lines[:-1]), lines  # no ragged mid-phrase breaks
+
+
+def test_dynamic_benchmark_counts_unforeseeable_collisions_apart():
+    """Hand-made runs: an obstacle appearing on the AGV's cell is unforeseeable; one that moved
+    in from a visible neighbour cell, or that the AGV walked into, is not."""
+    import importlib.util
+    from types import SimpleNamespace
+
+    spec = importlib.util.spec_from_file_location("bench_dynamic", ROOT / "benchmarks" /
+                                                  "dynamic.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    agv = [(0, 0), (1, 0), (1, 0), (2, 0)]
+    appears = SimpleNamespace(agv=agv, obstacles={"o": [None, None, (1, 0), (1, 0)]},
+                              collision_log=[{"t": 2, "obstacle": "o", "kind": "vertex"}])
+    moved_in = SimpleNamespace(agv=agv, obstacles={"o": [(3, 0), (2, 0), (1, 0), (0, 0)]},
+                               collision_log=[{"t": 2, "obstacle": "o", "kind": "vertex"}])
+    at_start = SimpleNamespace(agv=agv, obstacles={"o": [(0, 0), (0, 1), (0, 2), (0, 3)]},
+                               collision_log=[{"t": 0, "obstacle": "o", "kind": "vertex"}])
+    walked_into_new = SimpleNamespace(agv=agv, obstacles={"o": [None, None, None, (2, 0)]},
+                                      collision_log=[{"t": 3, "obstacle": "o", "kind": "vertex"}])
+    assert mod.unforeseeable_collisions(appears) == 1
+    assert mod.unforeseeable_collisions(moved_in) == 0
+    assert mod.unforeseeable_collisions(at_start) == 1
+    assert mod.unforeseeable_collisions(walked_into_new) == 1  # appeared where the AGV arrived
