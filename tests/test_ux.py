@@ -343,3 +343,17 @@ def test_dynamic_benchmark_counts_unforeseeable_collisions_apart():
     assert mod.unforeseeable_collisions(moved_in) == 0
     assert mod.unforeseeable_collisions(at_start) == 1
     assert mod.unforeseeable_collisions(walked_into_new) == 1  # appeared where the AGV arrived
+
+
+def test_simulate_says_why_a_goal_was_not_reached(tmp_path, capsys):
+    walled = tmp_path / "walled.yaml"
+    walled.write_text(
+        "name: walled-goal\n"
+        'grid: ["0000010", "0000010", "0000011"]\n'  # column 5 and the corner wall in (6, 0)
+        "agv: {start: [0, 0], goal: [6, 0]}\n"
+        "planner: {algorithm: iaca-adpa, seed: 0, params: {ants: 5, iterations: 5}}\n"
+        "obstacles: []\n"
+    )
+    code, out, _ = run_cli(["simulate", walled, "--out", tmp_path / "runs"], capsys)
+    assert code == 1
+    assert "NOT reached (goal (6, 0) cannot be reached from the start on this map)" in out

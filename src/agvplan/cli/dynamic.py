@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -30,6 +30,18 @@ def _out_dir(out: Path) -> Path:
         raise InputError(f"--out {str(out)!r}: folder {str(out.parent)!r} does not exist")
     out.mkdir(exist_ok=True)
     return out
+
+
+def _why_not(res: Any, grid: Any) -> str:
+    """Why a run did not reach its goal, as `` (reason)`` for the one-line summary."""
+    from agvplan.planners.astar import shortest_length
+
+    goal = tuple(res.scenario["goal"])
+    if res.metrics.get("global_planner_failed"):
+        if shortest_length(grid, tuple(res.scenario["start"]), goal) == float("inf"):
+            return f" (goal {goal} cannot be reached from the start on this map)"
+        return f" (the global planner {res.scenario.get('planner')} found no path)"
+    return f" (stopped at the step limit of {res.scenario.get('max_steps')} steps)"
 
 
 def simulate_command(
@@ -66,7 +78,8 @@ def simulate_command(
         ok = res.reached and res.collisions == 0
         bad += not ok
         typer.echo(
-            f"{scn.name}: {'reached' if res.reached else 'NOT reached'} in {res.steps} steps, "
+            f"{scn.name}: {'reached' if res.reached else 'NOT reached' + _why_not(res, scn.grid)}"
+            f" in {res.steps} steps, "
             f"collisions {res.collisions}, waits {m.get('waits', 0)}, local re-plans "
             f"{m.get('local_replans', 0)}, block-and-bypass {m.get('block_bypass', 0)}, "
             f"global re-plans {m.get('global_replans', 0)}, step-asides "
