@@ -222,6 +222,12 @@ def demo_command(
         typer.Option("--terminal/--no-terminal",
                      help="Also run the container-terminal fleet demo (ITW + execution)."),
     ] = True,
+    gif: Annotated[
+        bool,
+        typer.Option("--gif/--no-gif",
+                     help="With --terminal: also write fleet.gif, the executed schedule "
+                     "(as `agvplan terminal --gif` writes schedule.gif into its folder)."),
+    ] = True,
 ) -> None:
     """Plan the paper's scenario with every algorithm, then run a small container terminal.
 
@@ -251,7 +257,7 @@ def demo_command(
             from agvplan.cli.terminal_demo import run_terminal_demo
 
             console.print("\n[bold]Container terminal: many AGVs with time windows[/bold]")
-            d = run_terminal_demo(out, seed=seed)
+            d = run_terminal_demo(out, seed=seed, gif=gif)
             for head, phrases in d["summary_items"]:
                 for line in wrap_items(head, phrases, width):
                     console.print(line, highlight=False, markup=False)
