@@ -173,11 +173,13 @@ def run_terminal_demo(
         "driving lanes, yard blocks perpendicular to the quay with handover bays at their sea-side",
         "ends). Each AGV serves its container moves (discharge: quay crane to block; loading:",
         "block to quay crane) with service times at the handover points, then returns to its",
-        "depot. ITW (SPEC 8.3) plans the fleet; the schedule is then executed with random delays",
+        "depot. ITW (prioritized planning with time windows: each AGV's route, then the earliest",
+        "schedule on it that keeps clear of the AGVs planned before it, waiting or re-routing",
+        "where they conflict) plans the fleet; the schedule is then executed with random delays",
         "and two manned vehicles crossing the apron, which the AGVs see as moving obstacles.",
         f"Execution mode: `{local}`"
         + (" (each AGV's scroll window senses the other AGVs and the vehicles, predicts their"
-           " motion and waits, re-plans locally with PSO, bypasses or steps aside; SPEC 7)."
+           " motion and waits, re-plans locally with PSO, bypasses or steps aside)."
            if local == "window" else " (every AGV keeps the schedule's order of cell visits)."),
         "",
         "## Summary",

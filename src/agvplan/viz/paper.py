@@ -212,7 +212,8 @@ def scale_figure(rows: Sequence[Mapping[str, Any]], out: Path | str) -> Path:
         ax.grid(alpha=0.3)
         ax.legend(fontsize="small")
     axes[1].set_ylim(0, 105)
-    fig.suptitle("Colonies on larger MovingAI maps (SPEC 3 protocol, per-run time limit)")
+    fig.suptitle("Colonies on larger MovingAI maps (the paper's protocol: 100 ants, 150 iterations; "
+                 "per-run time limit)")
     return save_figure(fig, out)
 
 
