@@ -39,9 +39,9 @@ __all__ = [
     "warm_up",
 ]
 
-#: The paper's settings (SPEC 3): 100 ants, 150 iterations, on the classic 20x20 map.
 Cell = tuple[int, int]
 
+#: The paper's settings: 100 ants, 150 iterations, on the classic 20x20 map.
 DEMO_MAP = "classic"
 DEMO_ANTS = 100
 DEMO_ITERATIONS = 150
@@ -75,9 +75,12 @@ class CompileNotice(numba_event.Listener):
     def on_start(self, event: Any) -> None:
         if self._depth == 0:
             self._t0 = time.perf_counter()
-            self._timer = threading.Timer(self.delay_s, self._announce)
-            self._timer.daemon = True
-            self._timer.start()
+            if self.delay_s <= 0:
+                self._announce()
+            else:
+                self._timer = threading.Timer(self.delay_s, self._announce)
+                self._timer.daemon = True
+                self._timer.start()
         self.compiled += 1
         self._depth += 1
 
