@@ -247,8 +247,13 @@ def test_fleet_gif_frames_explain_their_symbols():
     from agvplan.viz.fleet import fleet_gif_figure
 
     g = GridMap(np.zeros((6, 6), dtype=bool), "free6")
-    _, ax = fleet_gif_figure(g, "ITW schedule\n3 AGVs", trail=4, obstacles=True)
+    agvs = [("a", "#ff0000"), ("b", "#00ff00"), ("c", "#0000ff")]
+    _, ax = fleet_gif_figure(g, "ITW schedule\n3 AGVs", trail=4, obstacles=True, agvs=agvs)
     texts = _legend_texts(ax)
+    assert [t for t in texts if t.startswith("AGV ") and len(t) == 5] == ["AGV a", "AGV b",
+                                                                          "AGV c"]
+    by_label = {h.get_label(): h for h in ax.get_legend().legend_handles}
+    assert to_hex(by_label["AGV b"].get_markerfacecolor()) == "#00ff00"
     assert any("AGV" in t and "id" in t for t in texts)
     assert any("waiting" in t for t in texts)
     assert any("last 4 steps" in t for t in texts)

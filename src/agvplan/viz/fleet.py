@@ -55,8 +55,14 @@ def _gif_title(title: str, grid: GridMap, n_agvs: int, horizon: int, n_obstacles
     return f"{title}\n{what}" if title else what
 
 
-def _symbol_legend(ax: Axes, trail: int, obstacles: bool) -> None:
-    """Explain the GIF's symbols (proxy artists: the frames' own artists come and go)."""
+#: Up to this many AGVs, the GIF's legend also lists every AGV with its colour.
+GIF_LEGEND_AGVS = 12
+
+
+def _symbol_legend(ax: Axes, trail: int, obstacles: bool,
+                   agvs: Sequence[tuple[str, Any]] = ()) -> None:
+    """Explain the GIF's symbols (proxy artists: the frames' own artists come and go), and with
+    at most :data:`GIF_LEGEND_AGVS` AGVs list each one (``agvs``: id and colour pairs)."""
     from matplotlib.lines import Line2D
 
     grey = "#7f7f7f"
@@ -70,16 +76,21 @@ def _symbol_legend(ax: Axes, trail: int, obstacles: bool) -> None:
     if obstacles:
         handles.append(Line2D([], [], marker="s", ls="", markersize=9, color="black",
                               label="manned vehicle /\nmoving obstacle"))
+    if len(agvs) <= GIF_LEGEND_AGVS:
+        handles += [Line2D([], [], marker="o", ls="", markersize=8, markerfacecolor=color,
+                           markeredgecolor="black", label=f"AGV {agv_id}")
+                    for agv_id, color in agvs]
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7,
               framealpha=0.9)
 
 
 def fleet_gif_figure(
     grid: GridMap, title: str, *, trail: int = 6, obstacles: bool = False,
-    max_inches: float = 6.0,
+    max_inches: float = 6.0, agvs: Sequence[tuple[str, Any]] = (),
 ) -> tuple[Figure, Axes]:
     """The static part of every frame of :func:`animate_fleet`: the map, the title and the
-    legend of the symbols (AGV disc with its id, waiting ring, trail, moving obstacle)."""
+    legend of the symbols (AGV disc with its id, waiting ring, trail, moving obstacle) and, for
+    up to :data:`GIF_LEGEND_AGVS` AGVs, of each AGV (``agvs``: id and colour pairs)."""
     fig, ax = new_map_figure(grid, max_inches=max_inches)
     w, h = fig.get_size_inches()
     fig.set_size_inches(float(w) + 2.2, float(h) + 0.3)  # room for the legend
@@ -87,7 +98,7 @@ def fleet_gif_figure(
     fig.set_layout_engine("constrained")
     plot_grid(ax, grid)
     ax.set_title(title, fontsize=9)
-    _symbol_legend(ax, trail, obstacles)
+    _symbol_legend(ax, trail, obstacles, agvs)
     return fig, ax
 
 
@@ -131,6 +142,7 @@ def animate_fleet(
     fig, ax = fleet_gif_figure(
         grid, _gif_title(title, grid, len(live), horizon, len(obstacles), step),
         trail=trail, obstacles=bool(obstacles), max_inches=max_inches,
+        agvs=[(str(ids[i]), colors[i]) for i, _ in live],
     )
     canvas = FigureCanvasAgg(fig)
     clock = ax.text(0.01, 0.99, "", transform=ax.transAxes, ha="left", va="top", fontsize=8,
