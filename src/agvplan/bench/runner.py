@@ -378,7 +378,7 @@ def run_experiment(
     every batch committed before it stays in the store.
     """
     if workers is not None and workers < 0:
-        raise InputError(f"--workers must be >= 0, got {workers}")
+        raise InputError(f"workers must be >= 0, got {workers}")
     t0 = time.perf_counter()
     store = Store(out_dir)
     try:

@@ -113,6 +113,8 @@ def bench(
         raise click.UsageError("give --workers or --scheduler, not both")
     if batch_size is not None and batch_size < 1:
         raise InputError(f"--batch-size must be >= 1, got {batch_size}")
+    if workers is not None and workers < 0:
+        raise InputError(f"--workers must be >= 0, got {workers}")
     from agvplan.bench.runner import run_experiment
     from agvplan.bench.spec import load_spec
 

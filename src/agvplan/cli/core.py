@@ -19,7 +19,7 @@ import click
 import typer
 from typer.core import TyperCommand
 
-from agvplan.api import algorithms, builtin_maps, load_map
+from agvplan.api import algorithms, builtin_maps, describe_records, load_map
 from agvplan.api import resolve_map as api_resolve_map
 from agvplan.errors import InputError
 from agvplan.grid import GridMap
@@ -542,10 +542,16 @@ def algos_command(
     as_json: Annotated[
         bool, typer.Option("--json", help="Print the list as JSON instead of a table.")
     ] = False,
+    options: Annotated[
+        bool, typer.Option("--options", help="With --json: print the option records instead.")
+    ] = False,
 ) -> None:
-    """List the registered planners with their parameters, defaults and help."""
+    """List the registered planners and the option records (window, pso, execution, ...)
+    with their parameters, defaults and help."""
     infos = algorithms()
+    records = describe_records()
     if as_json:
+        infos = records if options else infos
         typer.echo(json.dumps(infos, indent=2, default=str))
         return
     from rich.console import Console
@@ -567,6 +573,16 @@ def algos_command(
                 f"  {p['name']}", _type_name(info["name"], p["name"], p["type"]),
                 repr(p["default"]), p["help"],
             )
+        console.print(table)
+    console.print("\n[bold]Option records[/bold]  (YAML section SECTION:, --set SECTION.NAME=VALUE)")
+    for rec in records:
+        console.print(f"[bold]{rec['name']}[/bold]  {rec['description']}", highlight=False)
+        table = Table(show_header=True, header_style="dim", box=None, pad_edge=False)
+        for col in ("  option", "type", "default"):
+            table.add_column(col, no_wrap=True)
+        table.add_column("help")
+        for p in rec["params"]:
+            table.add_row(f"  {rec['name']}.{p['name']}", p["type"], str(p["default"]), p["help"])
         console.print(table)
 
 

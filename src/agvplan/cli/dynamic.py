@@ -38,12 +38,26 @@ def simulate_command(
     gif: Annotated[bool, typer.Option("--gif", help="Also write animation.gif.")] = False,
     seed: Annotated[int | None, typer.Option("--seed", min=0,
                                              help="Run seed (overrides the file's seed).")] = None,
+    sets: Annotated[list[str] | None, typer.Option(
+        "--set", help="Override a window or PSO option, SECTION.NAME=VALUE "
+        "(window.radius=4, pso.particles=20; see agvplan algos).")] = None,
 ) -> None:
     """Simulate AGVs among moving obstacles (scroll window + PSO, SPEC 7)."""
+    from agvplan.dynamic.config import window_config
     from agvplan.dynamic.scenario import load_scenario
+    from agvplan.options import parse_assignments
 
+    overrides = parse_assignments(sets or [])
+    unknown = sorted(set(overrides) - {"window", "pso"})
+    if unknown:
+        raise InputError(f"--set {unknown[0]}.*: simulate takes window.* and pso.* options")
     # validate everything before the first (possibly long) run
     loaded = [load_scenario(p) for p in scenarios]
+    for scn in loaded:
+        try:
+            window_config(overrides, scn.window)
+        except InputError as exc:
+            raise InputError(f"--set: {exc}") from None
     names = [s.name for s in loaded]
     dup = {n for n in names if names.count(n) > 1}
     if dup:
@@ -54,7 +68,7 @@ def simulate_command(
     root = _out_dir(out)
     bad = 0
     for scn in loaded:
-        res = scn.run(seed=seed, record=gif)
+        res = scn.run(seed=seed, record=gif, sets=overrides)
         d = root / scn.name
         d.mkdir(exist_ok=True)
         write_text_atomic(d / "trajectory.json", json.dumps(res.to_dict(), indent=1) + "\n")

@@ -64,6 +64,10 @@ def paper_command(
 
     if workers is None:
         workers = max(1, min(2, os.cpu_count() or 1))
+    if runs is not None and runs < 1:
+        raise InputError(f"--runs must be a positive integer, got {runs!r}")
+    if workers < 1:
+        raise InputError(f"--workers must be a positive integer, got {workers!r}")
     if not scale_time_limit > 0:
         raise InputError(f"--scale-time-limit must be positive, got {scale_time_limit!r}")
     if out.exists() and not out.is_dir():

@@ -25,6 +25,7 @@ one line naming the file and the field.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, cast
 
@@ -32,6 +33,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from agvplan.dynamic.config import WindowConfig, window_config
 from agvplan.dynamic.obstacles import Obstacle
 from agvplan.dynamic.simulate import DEFAULT_PLANNER, SimResult, simulate
 from agvplan.errors import InputError
@@ -63,15 +65,6 @@ class PlannerSpec(_Strict):
     seed: int = Field(0, ge=0)
     params: dict[str, Any] | None = None
     replan: Literal["planner", "astar"] = "planner"
-
-
-class WindowSpec(_Strict):
-    radius: int = Field(3, ge=1, le=50)
-    horizon: int | None = Field(None, ge=1, le=100)
-    side_wait_limit: int | None = Field(None, ge=0, le=1000)
-    cautious: bool = True
-    defer_unknown: bool = True
-    pass_first: bool = True
 
 
 class ObstacleSpec(_Strict):
@@ -115,8 +108,8 @@ class ScenarioSpec(_Strict):
     corner_cutting: bool = False
     agv: AGVSpec
     planner: PlannerSpec = PlannerSpec()
-    window: WindowSpec = WindowSpec()
-    pso: PSOParams = PSOParams()
+    window: WindowConfig = WindowConfig()
+    pso: PSOParams | None = None
     obstacles: list[ObstacleSpec] = []
     seed: int = Field(0, ge=0)
     max_steps: int | None = Field(None, ge=1, le=100000)
@@ -126,6 +119,8 @@ class ScenarioSpec(_Strict):
         given = [k for k in ("map", "builtin", "grid") if getattr(self, k) is not None]
         if len(given) != 1:
             raise ValueError("give exactly one of map:, builtin: or grid:")
+        if self.pso is not None and "pso" in self.window.model_fields_set:
+            raise ValueError("give the PSO parameters once: pso: or window.pso:")
         return self
 
 
@@ -148,16 +143,22 @@ class Scenario:
             for o in spec.obstacles
         ]
 
-    def run(self, seed: int | None = None, record: bool = False) -> SimResult:
-        """Simulate (``seed`` overrides the scenario's run seed)."""
+    @property
+    def window(self) -> WindowConfig:
+        """The scroll-window settings (``window:``, with a top-level ``pso:`` as its PSO)."""
+        w = self.spec.window
+        return w if self.spec.pso is None else w.model_copy(update={"pso": self.spec.pso})
+
+    def run(self, seed: int | None = None, record: bool = False,
+            sets: Mapping[str, Mapping[str, Any]] | None = None) -> SimResult:
+        """Simulate (``seed`` overrides the scenario's run seed; ``sets`` the window settings,
+        as ``{"window": {...}, "pso": {...}}``, see :func:`~agvplan.dynamic.config.window_config`)."""
         s = self.spec
         return simulate(
             self.grid, self.start, self.goal, self.obstacles, name=self.name,
+            window=window_config(sets, self.window),
             algorithm=s.planner.algorithm, planner_params=s.planner.params,
-            planner_seed=s.planner.seed, replan=s.planner.replan, radius=s.window.radius,
-            horizon=s.window.horizon, side_wait_limit=s.window.side_wait_limit, pso=s.pso,
-            cautious=s.window.cautious, defer_unknown=s.window.defer_unknown,
-            pass_first=s.window.pass_first, max_steps=s.max_steps,
+            planner_seed=s.planner.seed, replan=s.planner.replan, max_steps=s.max_steps,
             seed=s.seed if seed is None else seed, record=record,
             scenario_info={"source": self.source},
         )

@@ -19,21 +19,23 @@ from typing import Any, cast
 import numpy as np
 
 from agvplan import metrics as _metrics
+from agvplan.dynamic.config import WindowConfig
 from agvplan.dynamic.obstacles import Obstacle, obstacle_tracks
 from agvplan.dynamic.window import EVENT_KINDS, ScrollWindow, edge_conflict
 from agvplan.errors import InputError
 from agvplan.grid import GridMap
+from agvplan.options import build_options
 from agvplan.planners.astar import astar
 from agvplan.planners.base import make_planner
-from agvplan.planners.pso import PSOParams
+from agvplan.result import Status
 
 __all__ = ["TRAJECTORY_KEYS", "HeldCellsGrid", "SimResult", "StepRecord", "global_plan", "simulate"]
 
 Cell = tuple[int, int]
 
 #: Keys of ``trajectory.json``, in order (issue 4, item 6).
-TRAJECTORY_KEYS = ("scenario", "reached", "steps", "collisions", "agv", "obstacles", "events",
-                   "metrics")
+TRAJECTORY_KEYS = ("status", "scenario", "reached", "steps", "collisions", "agv", "obstacles",
+                   "events", "metrics")
 
 #: Default global planner settings: IACA-ADPA with a modest colony (speed).
 DEFAULT_PLANNER = "iaca-adpa"
@@ -68,6 +70,9 @@ class SimResult:
     #: Wall-clock seconds of every decision by category: ``plain`` (no planner ran),
     #: ``pso`` (PSO local planning, no global re-plan), ``global`` (a global re-plan ran).
     decision_s: dict[str, list[float]] = field(default_factory=dict)
+    #: ``solved`` (reached the goal), ``no_path`` (no global path P) or ``timeout`` (T_max
+    #: steps passed first); collisions are counted apart (``collisions``).
+    status: Status = Status.TIMEOUT
 
     @property
     def steps(self) -> int:
@@ -82,6 +87,7 @@ class SimResult:
     def to_dict(self) -> dict[str, Any]:
         """The ``trajectory.json`` document (keys :data:`TRAJECTORY_KEYS`)."""
         return {
+            "status": self.status.value,
             "scenario": self.scenario,
             "reached": bool(self.reached),
             "steps": self.steps,
@@ -165,23 +171,18 @@ def simulate(
     goal: Cell,
     obstacles: Sequence[Obstacle],
     *,
+    window: WindowConfig | None = None,
     name: str = "scenario",
     algorithm: str = DEFAULT_PLANNER,
     planner_params: dict[str, Any] | None = None,
     planner_seed: int = 0,
     replan: str = "planner",
     global_path: Sequence[Cell] | None = None,
-    radius: int = 3,
-    horizon: int | None = None,
-    side_wait_limit: int | None = None,
-    pso: PSOParams | None = None,
-    cautious: bool = True,
-    defer_unknown: bool = True,
-    pass_first: bool = True,
     max_steps: int | None = None,
     seed: int = 0,
     record: bool = False,
     scenario_info: dict[str, Any] | None = None,
+    **window_options: Any,
 ) -> SimResult:
     """Run the AGV from ``start`` to ``goal`` among ``obstacles`` (SPEC 7.1).
 
@@ -190,21 +191,31 @@ def simulate(
     grid : GridMap
     start, goal : (x, y)
     obstacles : sequence of Obstacle
+    window : WindowConfig, optional
+        Scroll-window settings (radius, horizon, side_wait_limit, pso, cautious, defer_unknown,
+        pass_first); ``**window_options`` override single fields (``radius=4``).
     algorithm, planner_params, planner_seed
         Global planner for P (and for re-planning unless ``replan="astar"``).
     replan : {"planner", "astar"}
         Global re-planning with the scenario's planner (default) or exact A* (SPEC 7.3 option).
     global_path : sequence of cells, optional
         Use this P instead of planning it.
-    radius, horizon, side_wait_limit, pso, cautious, defer_unknown, pass_first
-        Scroll-window settings, see :class:`~agvplan.dynamic.window.ScrollWindow`.
     max_steps : int, optional
         T_max (default ``4 |P|``, SPEC 7.1).
     seed : int
         Seed of the run's generator (PSO, re-planning).
     record : bool
         Keep a :class:`StepRecord` per step (animations).
+
+    Examples
+    --------
+    >>> from agvplan.grid import GridMap
+    >>> g = GridMap(np.zeros((3, 5), bool), "corridor")
+    >>> res = simulate(g, (0, 1), (4, 1), [], global_path=[(x, 1) for x in range(5)])
+    >>> res.status.value, res.steps, res.collisions
+    ('solved', 4, 0)
     """
+    cfg = build_options(WindowConfig, "window", window, window_options)
     start = grid.check_cell(start, "agv start")
     goal = grid.check_cell(goal, "agv goal")
     if replan not in ("planner", "astar"):
@@ -219,29 +230,51 @@ def simulate(
     info = {"name": name, "map": grid.name, "width": grid.width, "height": grid.height,
             "connectivity": grid.connectivity, "corner_cutting": grid.corner_cutting,
             "start": list(start), "goal": list(goal), "planner": algorithm,
-            "planner_seed": planner_seed, "replan": replan, "seed": seed, "radius": radius,
-            "horizon": radius if horizon is None else horizon, "cautious": cautious,
-            "defer_unknown": defer_unknown, "pass_first": pass_first,
+            "planner_seed": planner_seed, "replan": replan, "seed": seed, "radius": cfg.radius,
+            "horizon": cfg.resolved_horizon, "cautious": cfg.cautious,
+            "defer_unknown": cfg.defer_unknown, "pass_first": cfg.pass_first,
             **(scenario_info or {})}
-    ids = [o.id for o in obstacles]
     if P is None:
         info["global_path"] = None
         tracks = obstacle_tracks(grid, obstacles, 0)
         return SimResult(info, start == goal, [start], tracks, [],
                          {"reached": start == goal, "global_planner_failed": True,
-                          "global_plan_s": plan_s}, [], [])
+                          "global_plan_s": plan_s}, [], [],
+                         status=Status.SOLVED if start == goal else Status.NO_PATH)
     T = int(max_steps) if max_steps is not None else 4 * len(P)
     tracks = obstacle_tracks(grid, obstacles, T)
     info["global_path"] = [list(c) for c in P]
     info["global_length"] = _length(P)
     info["max_steps"] = T
-    window = ScrollWindow(
-        grid, goal, radius=radius, horizon=horizon, side_wait_limit=side_wait_limit, pso=pso,
-        cautious=cautious, defer_unknown=defer_unknown, pass_first=pass_first,
-        replan=_replanner(grid, goal, algorithm, planner_params, replan, rng),
-        rng=rng)
-    agv = start
-    route = list(P)
+    win = ScrollWindow(grid, goal, cfg,
+                       replan=_replanner(grid, goal, algorithm, planner_params, replan, rng),
+                       rng=rng)
+    run = _run(grid, goal, win, list(P), tracks, T, record)
+    for oid in tracks:
+        tracks[oid] = tracks[oid][: len(run.traj)]
+    reached = run.traj[-1] == goal
+    m = _sim_metrics(run, reached, info["global_length"], plan_s)
+    return SimResult(info, reached, run.traj, tracks, run.events, m, run.collision_log,
+                     list(P), run.records, run.dts,
+                     status=Status.SOLVED if reached else Status.TIMEOUT)
+
+
+@dataclass
+class _Run:
+    """What the step loop of :func:`simulate` produced."""
+
+    traj: list[Cell]
+    events: list[dict[str, Any]]
+    collision_log: list[dict[str, Any]]
+    dts: dict[str, list[float]]
+    records: list[StepRecord]
+
+
+def _run(grid: GridMap, goal: Cell, window: ScrollWindow, route: list[Cell],
+         tracks: dict[str, list[Cell | None]], T: int, record: bool) -> _Run:
+    """Step the AGV under ``window`` until it reaches ``goal`` or ``T`` steps have passed."""
+    ids = list(tracks)
+    agv = route[0]
     traj = [agv]
     events: list[dict[str, Any]] = []
     collision_log = [{"t": 0, "obstacle": oid, "kind": "vertex"} for oid in ids
@@ -277,9 +310,13 @@ def simulate(
     if record:
         records.append(StepRecord(t, agv, "arrived" if agv == goal else "stopped",
                                   window.bounds(agv), {}, [agv]))
-    reached = agv == goal
-    for oid in ids:
-        tracks[oid] = tracks[oid][: len(traj)]
+    return _Run(traj, events, collision_log, dts, records)
+
+
+def _sim_metrics(run: _Run, reached: bool, global_length: float,
+                 plan_s: float) -> dict[str, Any]:
+    """The ``metrics`` of ``trajectory.json`` (NaN and infinities as ``None``)."""
+    traj, events, dts = run.traj, run.events, run.dts
     counts = {k: sum(1 for e in events if e["kind"] == k) for k in EVENT_KINDS}
     executed = _length(traj)
     all_dt = dts["plain"] + dts["pso"] + dts["global"]
@@ -292,16 +329,16 @@ def simulate(
         "reached": reached,
         "steps": len(traj) - 1,
         "executed_length": executed,
-        "global_length": info["global_length"],
-        "extra_length": executed - info["global_length"] if reached else None,
+        "global_length": global_length,
+        "extra_length": executed - global_length if reached else None,
         "waits": waits,
         "side_waits": counts["side_wait"],
         "local_replans": counts["local_replan"],
         "block_bypass": counts["block_bypass"],
         "global_replans": counts["global_replan"],
         "step_asides": counts["step_aside"],
-        "collisions": len(collision_log),
-        "collision_log": collision_log,
+        "collisions": len(run.collision_log),
+        "collision_log": run.collision_log,
         "decision_ms_median": med_ms(all_dt),
         "decision_ms_max": 1e3 * max(all_dt) if all_dt else None,
         "decision_ms_median_plain": med_ms(dts["plain"]),
@@ -312,5 +349,4 @@ def simulate(
     for k, v in list(m.items()):
         if isinstance(v, float) and not math.isfinite(v):
             m[k] = None
-    return SimResult(info, reached, traj, tracks, events, m, collision_log, list(P), records,
-                     dts)
+    return m

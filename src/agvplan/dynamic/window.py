@@ -21,9 +21,11 @@ from typing import Any
 import numpy as np
 
 from agvplan.conflicts import move_conflict
+from agvplan.dynamic.config import WindowConfig
 from agvplan.dynamic.obstacles import constant_velocity_track
 from agvplan.grid import GridMap
-from agvplan.planners.pso import PSOParams, SwarmPlanner
+from agvplan.options import build_options
+from agvplan.planners.pso import SwarmPlanner
 
 __all__ = [
     "EVENT_KINDS",
@@ -151,24 +153,10 @@ class ScrollWindow:
     grid : GridMap
         Static map and move model.
     goal : (x, y)
-    radius : int
-        Window radius R (Chebyshev), default 3.
-    horizon : int or None
-        Prediction horizon H (default R).
-    side_wait_limit : int or None
-        Consecutive side waits before escalating to head-on handling (default 2R).
-    pso : PSOParams
-        Local planner parameters.
-    cautious : bool
-        Treat an obstacle seen for the first time as able to step anywhere next step.
-    defer_unknown : bool
-        [R] A conflict with an obstacle seen for the first time that is not imminent (h > 1)
-        is answered one step later, once its velocity is estimated (the SPEC's "newly seen
-        obstacle -> head-on handling" otherwise sends every far sighting to block-and-bypass or
-        a global re-plan because a still-unknown obstacle blocks its own collision cell).
-    pass_first : bool
-        [R] When a conflicting obstacle is predicted to stop for good on the route, do not
-        wait for it (escalate a side conflict) and try to pass its stop cell before it arrives.
+    config : WindowConfig, optional
+        Radius R, horizon H, side-wait limit, PSO parameters, ``cautious``, ``defer_unknown``
+        and ``pass_first`` (see :class:`~agvplan.dynamic.config.WindowConfig`); ``**options``
+        override single fields (``radius=4``).
     replan : callable ``(cell, blocked) -> path or None``
         Global re-planner from ``cell`` to the goal on the map with ``blocked`` cells added.
     rng : numpy.random.Generator
@@ -178,28 +166,23 @@ class ScrollWindow:
         self,
         grid: GridMap,
         goal: Cell,
+        config: WindowConfig | None = None,
         *,
-        radius: int = 3,
-        horizon: int | None = None,
-        side_wait_limit: int | None = None,
-        pso: PSOParams | None = None,
-        cautious: bool = True,
-        defer_unknown: bool = True,
-        pass_first: bool = True,
         replan: GlobalReplan | None = None,
         rng: np.random.Generator | None = None,
+        **options: Any,
     ) -> None:
+        cfg = build_options(WindowConfig, "window", config, options)
+        self.config = cfg
         self.grid = grid
         self.goal = goal
-        self.radius = int(radius)
-        self.horizon = int(horizon) if horizon is not None else self.radius
-        self.side_wait_limit = (
-            int(side_wait_limit) if side_wait_limit is not None else 2 * self.radius
-        )
-        self.swarm = SwarmPlanner(pso or PSOParams())
-        self.cautious = cautious
-        self.defer_unknown = defer_unknown
-        self.pass_first = pass_first
+        self.radius = cfg.radius
+        self.horizon = cfg.resolved_horizon
+        self.side_wait_limit = cfg.resolved_side_wait_limit
+        self.swarm = SwarmPlanner(cfg.pso)
+        self.cautious = cfg.cautious
+        self.defer_unknown = cfg.defer_unknown
+        self.pass_first = cfg.pass_first
         self.replan = replan
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self._last: dict[str, tuple[int, Cell]] = {}

@@ -134,19 +134,19 @@ class PaperConfig:
         if isinstance(maps, str):
             maps = [m.strip() for m in maps.split(",") if m.strip()]
             if not maps:
-                raise InputError(f"--maps names no map; known: {', '.join(known)}")
+                raise InputError(f"maps names no map; known: {', '.join(known)}")
         if maps is None or len(maps) == 0:
             maps = QUICK_MAPS if quick else tuple(known)
         bad = [m for m in maps if m not in known]
         if bad:
-            raise InputError(f"unknown map {bad[0]!r} for --maps; known: {', '.join(known)}")
+            raise InputError(f"unknown map {bad[0]!r} in maps; known: {', '.join(known)}")
         if runs is None:
             runs = 3 if quick else 20
         if not isinstance(runs, int) or runs < 1:
-            raise InputError(f"--runs must be a positive integer, got {runs!r}")
+            raise InputError(f"runs must be a positive integer, got {runs!r}")
         workers = kw.get("workers", 1)
         if not isinstance(workers, int) or workers < 1:
-            raise InputError(f"--workers must be a positive integer, got {workers!r}")
+            raise InputError(f"workers must be a positive integer, got {workers!r}")
         for a in kw.get("algorithms", ALGORITHMS):
             get_planner(a)  # raises InputError for an unknown name
         return cls(out=Path(out), runs=runs, maps=tuple(dict.fromkeys(maps)), quick=quick, **kw)

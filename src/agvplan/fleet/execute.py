@@ -32,18 +32,25 @@ The metrics report how much the delays cost against the plan.
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, cast
+from typing import Any, Literal, cast
 
 import numpy as np
+from pydantic import Field, field_validator
 
 from agvplan.conflicts import crosses, is_diagonal, other_diagonal
-from agvplan.errors import InputError
+from agvplan.dynamic.config import WindowConfig, window_config
+from agvplan.dynamic.simulate import HeldCellsGrid, global_plan
+from agvplan.dynamic.window import EVENT_KINDS, ScrollWindow
 from agvplan.fleet.schedule import FleetResult
+from agvplan.options import Options, build_options
 from agvplan.planners.astar import astar
+from agvplan.planners.base import registry
+from agvplan.result import Status
 
-__all__ = ["Execution", "execute_schedule", "count_collisions"]
+__all__ = ["Execution", "ExecutionConfig", "count_collisions", "execute_schedule",
+           "execution_config"]
 
 Cell = tuple[int, int]
 
@@ -69,6 +76,67 @@ class Execution:
     events: list[dict[str, Any]] = field(default_factory=list)
     #: Executed arrival step at every goal of every AGV (``local="window"`` only; -1 = never).
     arrivals: list[list[int]] = field(default_factory=list)
+
+    @property
+    def status(self) -> Status:
+        """``solved``, ``deadlock`` or ``timeout`` (see :func:`execute_schedule`)."""
+        return Status(self.metrics.get("status", Status.SOLVED))
+
+
+def _outcome(finished: bool, out_of_steps: bool) -> Status:
+    """Status of an execution: every AGV finished, the step limit came first, or it stalled."""
+    if finished:
+        return Status.SOLVED
+    return Status.TIMEOUT if out_of_steps else Status.DEADLOCK
+
+
+class ExecutionConfig(Options):
+    """How a fleet schedule is executed (issue 5 point 5; SPEC 7 and 8.3 in window mode)."""
+
+    local: Literal["order", "window"] = Field(
+        "order", description="order: keep the schedule's order of cell visits; window: every "
+        "AGV avoids the others with its scroll window + PSO")
+    delay_prob: float = Field(0.0, ge=0.0, lt=1.0,
+                              description="probability that an AGV is held for a step")
+    margin: int = Field(0, ge=0, description="the schedule's safety margin (>= 1: no following)")
+    max_steps: int | None = Field(None, ge=1,
+                                  description="step limit (default: 4 x planned horizon + 200)")
+    replan: str = Field("astar", description="the window's global re-planner: astar or a "
+                        "registered planner (window mode)")
+    stall_limit: int | None = Field(
+        None, ge=1, description="steps without progress before the run is reported as "
+        "deadlocked (window mode; default: 4R + 2/3 horizon + 20)")
+    window: WindowConfig = Field(WindowConfig(),
+                                 description="scroll-window settings (section window.*)")
+
+    @field_validator("replan")
+    @classmethod
+    def _known_replanner(cls, value: str) -> str:
+        if value != "astar" and value not in registry():
+            raise ValueError(f"unknown re-planner {value!r}")
+        return value
+
+
+_WINDOW_FIELDS = frozenset(WindowConfig.model_fields)
+
+
+def execution_config(
+    sections: Mapping[str, Mapping[str, Any]] | None = None,
+    base: ExecutionConfig | Mapping[str, Any] | None = None,
+) -> ExecutionConfig:
+    """An :class:`ExecutionConfig` from ``base`` overridden by ``sections["execution"]``,
+    ``sections["window"]`` and ``sections["pso"]`` (the form of
+    :func:`agvplan.options.parse_assignments`, i.e. ``--set execution.local=window``).
+
+    >>> execution_config({"execution": {"local": "window"}, "window": {"radius": 4}}).window.radius
+    4
+    """
+    sections = sections or {}
+    cfg = build_options(ExecutionConfig, "execution", base, sections.get("execution"))
+    if sections.get("window") or sections.get("pso"):
+        win = window_config(sections, cfg.window)
+        cfg = cfg.model_copy(update={"window": win})
+    return cfg
 
 
 def _route(path: Sequence[Cell]):
@@ -130,14 +198,13 @@ def count_collisions(paths: Sequence[Sequence[Cell | None]]) -> int:
 
 def _execute_order(
     result: FleetResult,
+    cfg: ExecutionConfig,
     *,
-    delay_prob: float,
     seed: int,
     obstacles: Sequence[Sequence[Cell | None]],
-    margin: int,
-    max_steps: int | None,
 ) -> Execution:
     """The planned-order executor (``local="order"``, see the module docstring)."""
+    delay_prob, margin, max_steps = cfg.delay_prob, cfg.margin, cfg.max_steps
     rng = np.random.default_rng(seed)
     agents = [a for a in result.agents if a.solved]
     parked = [_cell(a.spec.start) for a in result.agents
@@ -343,6 +410,7 @@ def _execute_order(
         "side_steps": side_steps,
         "delay_prob": delay_prob,
         "deadlock": not all(done),
+        "status": _outcome(all(done), t >= limit).value,
         "local": "order",
         "unfinished": [agents[i].spec.id for i in range(len(agents)) if not done[i]],
     }
@@ -410,8 +478,6 @@ def _move_vehicles(obstacles, ptr, occupied: set[Cell], tracks, blocked_by: dict
 def _make_replanner(grid, goal_of, planner: str, rng):
     """Global re-planner of SPEC 7.3 item 2 to the current leg's goal (A* for speed by default,
     else a registered planner); cells held by moving obstacles are closed."""
-    from agvplan.dynamic.simulate import HeldCellsGrid, global_plan
-
     def replan(cell: Cell, blocked: set[Cell]) -> list[Cell] | None:
         g2 = HeldCellsGrid(grid, blocked)
         goal = goal_of()
@@ -472,15 +538,10 @@ def _yield_route(grid, start: Cell, keep_clear: set[Cell], others: set[Cell], go
 
 def _execute_window(
     result: FleetResult,
+    cfg: ExecutionConfig,
     *,
-    delay_prob: float,
     seed: int,
     obstacles: Sequence[Sequence[Cell | None]],
-    margin: int,
-    max_steps: int | None,
-    radius: int,
-    replan: str,
-    stall_limit: int | None,
 ) -> Execution:
     """Scroll-window execution (``local="window"``, SPEC 7.1-7.3 and 8.3 last bullet).
 
@@ -505,8 +566,8 @@ def _execute_window(
     * **Deadlock.** The run stops after ``max_steps`` or ``stall_limit`` steps without
       progress; the AGVs not at their goals are reported in ``metrics["unfinished"]``.
     """
-    from agvplan.dynamic.window import EVENT_KINDS, ScrollWindow
-
+    delay_prob, margin, max_steps = cfg.delay_prob, cfg.margin, cfg.max_steps
+    radius, replan, stall_limit = cfg.window.radius, cfg.replan, cfg.stall_limit
     rng = np.random.default_rng(seed)
     grid = result.instance.grid
     agents = [a for a in result.agents if a.solved]
@@ -528,7 +589,7 @@ def _execute_window(
 
     windows = []
     for i in range(n):
-        w = ScrollWindow(grid, leg_goal(i), radius=radius, rng=rng,
+        w = ScrollWindow(grid, leg_goal(i), cfg.window, rng=rng,
                          replan=_make_replanner(grid, lambda i=i: leg_goal(i), replan, rng))
         windows.append(w)
     # before t = 0 every AGV stood at its start: prime the windows (velocity 0 is known)
@@ -725,6 +786,7 @@ def _execute_window(
         "yields": yields,
         "delay_prob": delay_prob,
         "deadlock": not all(done),
+        "status": _outcome(all(done), t >= limit).value,
         "unfinished": [agents[i].spec.id for i in range(n) if not done[i]],
         "local": "window",
         "executed_moves": sum(sum(1 for a, b in zip(p, p[1:], strict=False) if a != b)
@@ -808,57 +870,39 @@ def _rotations(pos, want, committed, occupant) -> list[list[int]]:
 
 def execute_schedule(
     result: FleetResult,
+    config: ExecutionConfig | None = None,
     *,
-    delay_prob: float = 0.0,
     seed: int = 0,
     obstacles: Sequence[Sequence[Cell | None]] = (),
-    margin: int = 0,
-    max_steps: int | None = None,
-    local: str = "order",
-    radius: int = 3,
-    replan: str = "astar",
-    stall_limit: int | None = None,
+    **options: Any,
 ) -> Execution:
     """Run ``result``'s schedule with random delays and manned vehicles (issue 5, point 5).
 
     Parameters
     ----------
-    delay_prob : float
-        Probability that an AGV is held for one step (a random delay), per AGV and step.
+    config : ExecutionConfig, optional
+        Mode (``local``: ``"order"`` keeps the schedule's order of cell visits, ``"window"``
+        lets every AGV run its scroll window against the others, SPEC 7, 8.3), ``delay_prob``,
+        ``margin``, ``max_steps``, ``replan``, ``stall_limit`` and the ``window`` settings.
+        ``**options`` override single fields (``local="window"``); the window's own fields
+        (``radius=4``) are accepted too.
+    seed : int
+        Seed of the run's one generator (delays, PSO, re-planning).
     obstacles : list of timed paths
         Manned vehicles; each follows its path (``None`` = not on the map yet), waits while an
         AGV or another vehicle blocks its next cell, and disappears after its last cell.
-    margin : int
-        The schedule's safety margin; >= 1 forbids following during execution too.
-    local : {"order", "window"}
-        ``"order"``: keep the schedule's order of cell visits (module docstring).
-        ``"window"``: every AGV runs its scroll window against the others (SPEC 7, 8.3), see
-        :func:`_execute_window`.
-    radius : int
-        Window radius R (``local="window"``).
-    replan : str
-        Global re-planner of the window: ``"astar"`` (SPEC 7.3's option for speed) or a
-        registered planner name.
-    stall_limit : int, optional
-        Steps without any progress after which the run stops and the unfinished AGVs are
-        reported as deadlocked (``local="window"``).
-    """
-    if not 0.0 <= delay_prob < 1.0:
-        raise InputError(f"--delay-prob must be in [0, 1), got {delay_prob}")
-    if local == "order":
-        return _execute_order(result, delay_prob=delay_prob, seed=seed, obstacles=obstacles,
-                              margin=margin, max_steps=max_steps)
-    if local != "window":
-        raise InputError(f"--local must be 'window' or 'order', got {local!r}")
-    if radius < 1:
-        raise InputError(f"window radius must be >= 1, got {radius}")
-    if replan != "astar":
-        from agvplan.planners.base import get_planner
 
-        try:
-            get_planner(replan)
-        except Exception as exc:
-            raise InputError(f"unknown re-planner {replan!r}") from exc
-    return _execute_window(result, delay_prob=delay_prob, seed=seed, obstacles=obstacles,
-                           margin=margin, max_steps=max_steps, radius=radius, replan=replan,
-                           stall_limit=stall_limit)
+    Returns
+    -------
+    Execution
+        Paths, obstacle tracks and metrics; ``metrics["status"]`` is ``solved`` (every AGV
+        finished), ``deadlock`` (the run stalled) or ``timeout`` (the step limit came first).
+    """
+    win = {k: options.pop(k) for k in list(options) if k in _WINDOW_FIELDS}
+    cfg = build_options(ExecutionConfig, "execution", config, options)
+    if win:
+        cfg = cfg.model_copy(update={"window": build_options(WindowConfig, "window",
+                                                             cfg.window, win)})
+    if cfg.local == "order":
+        return _execute_order(result, cfg, seed=seed, obstacles=obstacles)
+    return _execute_window(result, cfg, seed=seed, obstacles=obstacles)
