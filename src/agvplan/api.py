@@ -70,6 +70,8 @@ def plan(
     algorithm: str = "iaca-adpa",
     *,
     seed: int | None = 0,
+    time_limit: float | None = None,
+    yardstick: bool = True,
     **params: Any,
 ) -> PlanResult:
     """Plan a path with a registered planner.
@@ -85,6 +87,11 @@ def plan(
         ``iaca-adpa``, ``iaca-adpa+``, ...).
     seed : int
         Seed of the run's one ``numpy.random.Generator``.
+    time_limit : float, optional
+        Seconds for the search (every planner accepts it, see
+        :meth:`~agvplan.planners.base.Planner.plan`).
+    yardstick : bool
+        Compute the A* optimum for ``optimal_length`` and ``gap`` (default on).
     **params
         The planner's parameters; unknown names and out-of-range values raise
         :class:`~agvplan.errors.InputError`.
@@ -93,8 +100,16 @@ def plan(
     -------
     PlanResult
         Status, path, length, the A* ``optimal_length`` and ``gap``, turns, history, timings.
+
+    Examples
+    --------
+    >>> r = plan(builtin_map("classic"), (0, 1), (18, 19), "iaca-adpa", seed=1, ants=20,
+    ...          iterations=20)
+    >>> r.status.value, r.length >= r.optimal_length, r.gap >= 0
+    ('solved', True, True)
     """
-    return make_planner(algorithm, **params).plan(grid, start, goal, seed=seed)
+    return make_planner(algorithm, **params).plan(grid, start, goal, seed=seed,
+                                                  time_limit=time_limit, yardstick=yardstick)
 
 
 def option_records() -> dict[str, type[BaseModel]]:

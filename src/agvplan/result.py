@@ -7,7 +7,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["PlanResult", "Status", "JSON_KEYS"]
+__all__ = ["JSON_KEYS", "PlanResult", "SearchRecord", "Status"]
 
 #: Keys of :meth:`PlanResult.to_dict`, in order. Scripts depend on these names.
 JSON_KEYS = (
@@ -37,6 +37,28 @@ class Status(enum.StrEnum):
     NO_SOLUTION = "no_solution"
     DEADLOCK = "deadlock"
     INTERRUPTED = "interrupted"
+
+
+@dataclass
+class SearchRecord:
+    """What one planner search found: the planner's part of a :class:`PlanResult`.
+
+    ``Planner._search`` returns it; :meth:`agvplan.planners.base.Planner.plan` adds the
+    problem, the A* yardstick and the path metrics.
+
+    >>> SearchRecord(Status.SOLVED, [(0, 0), (1, 1)], iterations=3).iterations
+    3
+    """
+
+    status: Status
+    path: list[tuple[int, int]] = field(default_factory=list)
+    runtime_s: float = 0.0
+    iterations: int | None = None
+    best_iteration: int | None = None
+    stable_iteration: int | None = None
+    ant_steps: int = 0
+    history: dict[str, list[float | None]] | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
 
 
 def _clean(v: float | None) -> float | None:

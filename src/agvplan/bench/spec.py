@@ -593,7 +593,8 @@ def expand_spec(raw: dict[str, Any], base: Path, source: str = "<spec>") -> Expe
     for mi, (info, pairs) in enumerate(zip(maps, map_pairs, strict=True)):
         for start, goal, bucket, opt in pairs:
             for name, tag, params in algo_runs:
-                run_seeds = [0] if name == "astar" else seeds
+                stochastic = "stochastic" in get_planner(name).capabilities
+                run_seeds = seeds if stochastic else [0]
                 for seed in run_seeds:
                     key = run_key(info.hash, start, goal, name, params, seed)
                     if key in seen:
@@ -621,7 +622,7 @@ def _planner_configs(
                 raise fail(f"{where}.grid.{gname}", "also given in params")
         names = list(alg.grid)
         limit = alg.time_limit if alg.time_limit is not None else time_limit
-        takes_limit = "time_limit" in cls.Params.model_fields
+        takes_limit = "anytime" in cls.capabilities
         for combo in itertools.product(*(alg.grid[n] for n in names)):
             given = {**alg.params, **dict(zip(names, combo, strict=True))}
             if takes_limit and limit is not None and "time_limit" not in given:

@@ -41,6 +41,7 @@ from agvplan.grid import GridMap
 from agvplan.io.atomic import atomic_write_text
 from agvplan.io.matrix import parse_matrix_text
 from agvplan.io.yamlfile import read_yaml_mapping
+from agvplan.planners.base import make_planner
 from agvplan.planners.pso import PSOParams
 
 if TYPE_CHECKING:
@@ -201,13 +202,10 @@ def parse_scenario(data: Any, where: str = "scenario", base: Path | None = None,
     else:
         grid = GridMap(_grid_from_rows(spec.grid or [], where), "grid", **moves)
     name = spec.name or default_name
-    if spec.planner.algorithm != "astar" or spec.planner.params:
-        from agvplan.planners.base import make_planner
-
-        try:  # unknown algorithm or parameters: fail before any run
-            make_planner(spec.planner.algorithm, **(spec.planner.params or {}))
-        except InputError as exc:
-            raise InputError(f"{where}: planner: {exc}") from None
+    try:  # unknown algorithm or parameters: fail before any run
+        make_planner(spec.planner.algorithm, **(spec.planner.params or {}))
+    except InputError as exc:
+        raise InputError(f"{where}: planner: {exc}") from None
     try:
         grid.check_cell(spec.agv.start, "agv.start")
         grid.check_cell(spec.agv.goal, "agv.goal")

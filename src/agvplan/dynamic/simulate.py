@@ -26,7 +26,7 @@ from agvplan.errors import InputError
 from agvplan.grid import GridMap
 from agvplan.options import build_options
 from agvplan.planners.astar import astar
-from agvplan.planners.base import make_planner
+from agvplan.planners.base import get_planner, make_planner
 from agvplan.result import Status
 
 __all__ = ["TRAJECTORY_KEYS", "HeldCellsGrid", "SimResult", "StepRecord", "global_plan", "simulate"]
@@ -110,11 +110,14 @@ def global_plan(
     params: dict[str, Any] | None = None,
     seed: int = 0,
 ) -> list[Cell] | None:
-    """The reference path P from the global planner (``None`` if it finds none)."""
-    if algorithm == "astar":
+    """The reference path P from the global planner (``None`` if it finds none).
+
+    An inner call: no A* yardstick runs (an ``exact`` planner is the A* search itself).
+    """
+    if "exact" in get_planner(algorithm).capabilities:
         return astar(grid, start, goal)[0]
     p = DEFAULT_PLANNER_PARAMS if params is None and algorithm == DEFAULT_PLANNER else params
-    res = make_planner(algorithm, **(p or {})).plan(grid, start, goal, seed=seed)
+    res = make_planner(algorithm, **(p or {})).plan(grid, start, goal, seed=seed, yardstick=False)
     return list(res.path) if res.solved else None
 
 
@@ -154,7 +157,7 @@ def _replanner(grid, goal, algorithm, params, mode, rng):
 
     def replan(cell: Cell, blocked: set[Cell]) -> list[Cell] | None:
         g2 = HeldCellsGrid(grid, blocked)
-        if mode == "astar" or algorithm == "astar":
+        if mode == "astar":
             return astar(g2, cell, goal)[0]
         return global_plan(g2, cell, goal, algorithm, params, int(rng.integers(0, 2**31 - 1)))
 

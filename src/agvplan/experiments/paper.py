@@ -159,9 +159,12 @@ class PaperConfig:
 
 
 def protocol_params(algorithm: str) -> dict[str, Any]:
-    """The SPEC 3 protocol values that ``algorithm`` accepts (e.g. Theta only for IACA-ADPA)."""
-    fields = get_planner(algorithm).Params.model_fields
-    return {k: v for k, v in PROTOCOL.items() if k in fields}
+    """The SPEC 3 protocol values for ``algorithm``: none unless it is a ``colony``, then the
+    ones its parameters define (Theta only for IACA-ADPA)."""
+    cls = get_planner(algorithm)
+    if "colony" not in cls.capabilities:
+        return {}
+    return {k: v for k, v in PROTOCOL.items() if k in cls.Params.model_fields}
 
 
 @lru_cache(maxsize=32)

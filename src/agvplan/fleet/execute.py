@@ -481,7 +481,7 @@ def _make_replanner(grid, goal_of, planner: str, rng):
     def replan(cell: Cell, blocked: set[Cell]) -> list[Cell] | None:
         g2 = HeldCellsGrid(grid, blocked)
         goal = goal_of()
-        if planner == "astar":
+        if planner == "astar":  # the option value "astar": no draw from the run's generator
             return astar(g2, cell, goal)[0]
         return global_plan(g2, cell, goal, planner, None, int(rng.integers(0, 2**31 - 1)))
 

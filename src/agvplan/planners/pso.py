@@ -28,7 +28,7 @@ from pydantic import Field
 from agvplan import metrics
 from agvplan.grid import GridMap
 from agvplan.planners.base import Planner, PlannerParams, register
-from agvplan.result import PlanResult, Status
+from agvplan.result import SearchRecord, Status
 
 __all__ = [
     "LocalPlan",
@@ -619,11 +619,15 @@ class PSOGlobal(Planner):
     Params = PSOGlobalParams
     params: PSOGlobalParams
 
-    def _solve(self, grid, start, goal, rng, result: PlanResult) -> PlanResult:
+    capabilities = frozenset({"stochastic", "anytime"})
+
+    def _search(self, grid: GridMap, start: Cell, goal: Cell, rng: np.random.Generator,
+                time_limit: float | None) -> SearchRecord:
         p = self.params
         swarm = SwarmPlanner(PSOParams(**p.model_dump(
             exclude={"restarts", "vmax", "time_limit", "decoding"})))
         vmax = p.vmax if p.vmax is not None else max(1.0, max(grid.width, grid.height) / 4)
+        limit = p.time_limit if time_limit is None else time_limit
         t0 = time.perf_counter()
         best: LocalPlan | None = None
         hist: dict[str, list[float | None]] = {"iteration_best": [], "best_so_far": [],
@@ -632,7 +636,7 @@ class PSOGlobal(Planner):
         best_iter = None
         bsf: float | None = None
         for _ in range(p.restarts):
-            left = None if p.time_limit is None else p.time_limit - (time.perf_counter() - t0)
+            left = None if limit is None else limit - (time.perf_counter() - t0)
             if left is not None and left <= 0:
                 break
             lp = swarm.plan(grid, start, goal, rng, origin=(0, 0), vmax=vmax, time_limit=left,
@@ -647,18 +651,15 @@ class PSOGlobal(Planner):
                 best = lp
                 best_iter = iters + max(1, lp.best_iteration)
             iters += lp.iterations
-        result.runtime_s = time.perf_counter() - t0
-        result.iterations = iters
-        result.history = hist
-        result.ant_steps = iters * p.particles
+        record = SearchRecord(Status.TIMEOUT, runtime_s=time.perf_counter() - t0,
+                              iterations=iters, ant_steps=iters * p.particles, history=hist)
         if best is None:
-            result.status = Status.TIMEOUT
-            return result
-        result.status = Status.SOLVED
-        result.path = best.path
+            return record
+        record.status = Status.SOLVED
+        record.path = best.path
         # SPEC 9 from the recorded curves, exactly as for the colonies (best_iter, the restart
         # that produced the returned path, can differ when a restart ties the best length)
-        result.best_iteration = metrics.convergence_iteration(hist["best_so_far"]) or best_iter
-        result.stable_iteration = metrics.stable_iteration(hist["iteration_best"],
+        record.best_iteration = metrics.convergence_iteration(hist["best_so_far"]) or best_iter
+        record.stable_iteration = metrics.stable_iteration(hist["iteration_best"],
                                                            hist["best_so_far"])
-        return result
+        return record

@@ -144,6 +144,7 @@ class Colony(Planner):
     """Template for the ant colony variants (see the module docstring)."""
 
     Params = ColonyParams
+    capabilities = frozenset({"stochastic", "anytime", "colony"})
     params: ColonyParams
 
     # -------------------------------------------------------------- hooks for the variants
