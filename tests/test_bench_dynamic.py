@@ -188,7 +188,8 @@ def test_stored_metrics_are_consistent_with_the_trajectory(sequential) -> None:
         assert r["collisions"] == _collisions(agv, traj["obstacles"])
         assert r["length"] == pytest.approx(_length(agv))
         assert bool(r["reached"]) == (agv[-1] == json.loads(r["goal"]))
-        assert r["status"] == ("solved" if r["reached"] else "failed")
+        assert (r["status"] == "solved") == bool(r["reached"])
+        assert r["status"] in ("solved", "timeout", "no_path")
         glen = _length(traj["scenario"]["global_path"])
         if r["reached"]:
             assert r["extra_length"] == pytest.approx(_length(agv) - glen)

@@ -1,7 +1,12 @@
-"""Path and run metrics (SPEC 9): length, inflection points, turning angle, convergence iterations.
+"""Path, run and fleet metrics (SPEC 9, 8.4): length, inflection points, turning angle,
+convergence iterations, makespan, sum of costs and its lower bound, and "optimal".
 
 These are plain-Python reference implementations over ``(x, y)`` paths; the compiled colony
 records the same quantities and the tests recompute them independently.
+
+>>> path = [(0, 0), (1, 1), (2, 1), (3, 1)]
+>>> round(path_length(path), 6), turns(path), turning_angle(path)
+(3.414214, 1, 45.0)
 """
 
 from __future__ import annotations
@@ -10,13 +15,23 @@ import math
 from collections.abc import Sequence
 
 __all__ = [
+    "OPTIMAL_TOL",
     "convergence_iteration",
     "gap",
+    "is_optimal",
+    "makespan",
     "path_length",
     "stable_iteration",
+    "sum_of_costs",
+    "sum_of_costs_lower_bound",
     "turning_angle",
     "turns",
 ]
+
+#: Absolute tolerance of "optimal": a length within it of the optimum is optimal. Lengths are
+#: sums of 1 and sqrt(2) (exact to ~1e-12 on any map here); MovingAI ``.scen`` optima are
+#: printed with 8 decimals, so 1e-6 is the one tolerance that suits both.
+OPTIMAL_TOL = 1e-6
 
 Path = Sequence[Sequence[int]]
 
@@ -89,3 +104,43 @@ def stable_iteration(
         else:
             break
     return stab
+
+
+def is_optimal(length: float | None, optimal_length: float | None,
+               tol: float = OPTIMAL_TOL) -> bool:
+    """Whether ``length`` equals the optimum within :data:`OPTIMAL_TOL` (SPEC 9 (a)).
+
+    >>> is_optimal(37.07106781, 37.071067811865476), is_optimal(38.0, 37.0711)
+    (True, False)
+    """
+    if length is None or optimal_length is None:
+        return False
+    return abs(length - optimal_length) <= tol
+
+
+def makespan(costs: Sequence[int]) -> int:
+    """Fleet makespan: the latest arrival over the AGVs' costs (0 for no AGV, SPEC 8.4).
+
+    >>> makespan([4, 7, 5]), makespan([])
+    (7, 0)
+    """
+    return max(costs, default=0)
+
+
+def sum_of_costs(costs: Sequence[int]) -> int:
+    """Fleet sum of costs: the AGVs' arrival steps added up (SPEC 8.4).
+
+    >>> sum_of_costs([4, 7, 5])
+    16
+    """
+    return int(sum(costs))
+
+
+def sum_of_costs_lower_bound(lower_bounds: Sequence[int]) -> int:
+    """Lower bound of the sum of costs: every AGV alone on the map on its shortest timed path
+    (the single-agent optima, added up).
+
+    >>> sum_of_costs_lower_bound([4, 6, 5])
+    15
+    """
+    return int(sum(lower_bounds))

@@ -2,7 +2,7 @@
 
 :func:`summarize` reads ``DIR/results.sqlite`` into plain numbers (no plotting here, the core
 never imports :mod:`agvplan.viz`): per (algorithm label, map) the success rate (status
-``solved``), the optimal-hit rate (length <= A* optimum + 1e-9, SPEC 9 (a)), gap statistics,
+``solved``), the optimal-hit rate (length within 1e-6 of the A* optimum, :func:`agvplan.metrics.is_optimal`, SPEC 9 (a)), gap statistics,
 run time, iterations and I_conv; per label a log-log fit of run time against map size (number of
 cells); and mean convergence curves where histories were recorded. :func:`render_markdown`
 turns a summary (and the names of the plots drawn by :mod:`agvplan.viz.report`) into
@@ -21,11 +21,10 @@ from typing import Any
 
 import numpy as np
 
+from agvplan import metrics
 from agvplan.bench.store import DB_NAME, Store
 
 __all__ = ["DynamicStats", "GroupStats", "Summary", "fit_loglog", "render_markdown", "summarize"]
-
-_OPT_TOL = 1e-9
 
 
 @dataclass
@@ -179,9 +178,7 @@ def summarize(directory: str | Path) -> Summary:
             if r["gap"] is not None:
                 g.gaps.append(float(r["gap"]))
             if (
-                r["length"] is not None
-                and r["optimal_length"] is not None
-                and r["length"] <= r["optimal_length"] + _OPT_TOL
+                metrics.is_optimal(r["length"], r["optimal_length"])
             ):
                 g.optimal_hits += 1
             if r["turns"] is not None:
@@ -289,7 +286,7 @@ def _plan_sections(s: Summary, plots: dict[str, str]) -> list[str]:
     """The single-AGV (and fleet) part of the report."""
     lines = [
         "",
-        "Success = status `solved`; optimal = length <= A* optimum + 1e-9 (same move model, "
+        "Success = status `solved`; optimal = length within 1e-6 of the A* optimum (same move model, "
         "SPEC 9 (a)); gap = length / optimum - 1 over solved runs (mean ± std, median); "
         "I_conv = first iteration reaching the final best (SPEC 9).",
         "",

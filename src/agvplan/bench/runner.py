@@ -140,7 +140,8 @@ def _dynamic_run(
 ) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
     """One :func:`agvplan.dynamic.simulate` run of a scenario document on ``grid``.
 
-    ``status`` is ``solved`` when the AGV reached its goal (``failed`` otherwise), ``length`` the
+    ``status`` is the simulation's (``solved``: reached its goal, ``timeout``: T_max came
+    first, ``no_path``: no global path), ``length`` the
     executed length, ``runtime_s`` the whole simulation (global plan included), ``path`` the
     AGV's cell at every step. The metrics of issue 4 item 4 get their own columns, the mean and
     median decision time per step in ms; the full metrics go to ``metrics`` and, when ``keep``,
@@ -156,7 +157,7 @@ def _dynamic_run(
     runtime = time.perf_counter() - t0
     m = res.metrics
     d = {
-        "status": "solved" if res.reached else "failed",
+        "status": res.status.value,
         "length": m.get("executed_length"),
         "runtime_s": runtime,
         "path": [[int(x), int(y)] for x, y in res.agv],

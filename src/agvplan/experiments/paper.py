@@ -25,6 +25,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
+from agvplan import metrics
 from agvplan.api import PAPER_GOAL, PAPER_START, builtin_map, builtin_maps, plan
 from agvplan.errors import InputError
 from agvplan.grid import GridMap
@@ -68,8 +69,6 @@ COMPARISON_MAP = "classic"  # Fig. 6
 ABLATION_MAPS = ("classic", "concave_trap")
 #: SPEC 3 protocol values; each is passed to the planners that accept it.
 PROTOCOL: dict[str, Any] = {"ants": 100, "iterations": 150, "Q": 1.0, "theta": 10}
-#: Optimal-hit tolerance against the A* optimum (SPEC 9 (a)).
-HIT_TOL = 1e-9
 #: Issue 3 point 2 targets for the improved colony.
 TARGET_HIT, TARGET_GAP, TARGET_RUNTIME_S = 0.95, 0.005, 0.030
 
@@ -313,7 +312,7 @@ def summarize(
 
     Lengths, turns and convergence iterations are taken over solved runs; ``std_length`` is the
     sample standard deviation (0 for one run). ``optimal_hit_rate`` counts the runs whose length
-    is within :data:`HIT_TOL` of the A* optimum ``optimum[map]`` (unsolved runs count as misses):
+    is optimal (:func:`agvplan.metrics.is_optimal`) against the A* optimum ``optimum[map]`` (unsolved runs count as misses):
     it is measured against the exact optimum, never against the best length found.
     """
     groups: dict[tuple, list[dict[str, Any]]] = {}
@@ -324,7 +323,7 @@ def summarize(
         opt = optimum[grp[0]["map"]]
         lengths = [r["length"] for r in grp if r["status"] == "solved" and r["length"] is not None]
         solved = [r for r in grp if r["status"] == "solved"]
-        hits = sum(1 for v in lengths if abs(v - opt) <= HIT_TOL)
+        hits = sum(1 for v in lengths if metrics.is_optimal(v, opt))
         out.append({
             **dict(zip(by, key, strict=True)),
             "runs": len(grp),
@@ -758,7 +757,7 @@ def write_report(res: PaperResults, figure_notes: Sequence[str] = (),
         f"{'allowed' if grid.corner_cutting else 'forbidden'}.",
         f"- {cfg.runs} runs per (map, algorithm), seeds 0..{cfg.runs - 1}"
         f"{' (--quick)' if cfg.quick else ''}; maps: {', '.join(maps)}.",
-        "- Optimal-hit rate: the final length is within 1e-9 of the A* optimum (SPEC 9 (a)); "
+        "- Optimal-hit rate: the final length is within 1e-6 of the A* optimum (SPEC 9 (a)); "
         "lengths, turns and I_conv are averaged over solved runs; std is the sample standard "
         "deviation; I_conv = first iteration whose best-so-far equals the final one.",
         f"- Wall time of the runs: {res.wall_s:.1f} s with {cfg.workers} worker(s); run times "

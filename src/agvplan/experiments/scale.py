@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from agvplan import metrics
 from agvplan.api import load_map, plan
 from agvplan.experiments.paper import (
     PROTOCOL,
@@ -61,8 +62,6 @@ SCALE_COLUMNS = (
     "runtime_s",
     "time_limit_hit", "path_steps",
 )
-#: Absolute tolerance for "optimal" against the scen lengths (given to 8 decimals).
-SCEN_TOL = 1e-6
 
 
 def candidate_dirs() -> list[Path]:
@@ -154,7 +153,7 @@ def scale_summary(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     for (m, a), grp in groups.items():
         solved = [r for r in grp if r["status"] == "solved"]
         gaps = [r["gap"] for r in solved if r["gap"] is not None]
-        opt = [r for r in solved if abs(r["length"] - r["optimal_length"]) <= SCEN_TOL]
+        opt = [r for r in solved if metrics.is_optimal(r["length"], r["optimal_length"])]
         lim = [r for r in grp if r["time_limit_hit"]]
         out.append({
             "map": m, "algorithm": a, "width": grp[0]["width"], "height": grp[0]["height"],

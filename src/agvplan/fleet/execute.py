@@ -39,6 +39,7 @@ from typing import Any, Literal, cast
 import numpy as np
 from pydantic import Field, field_validator
 
+from agvplan import metrics
 from agvplan.conflicts import crosses, is_diagonal, other_diagonal
 from agvplan.dynamic.config import WindowConfig, window_config
 from agvplan.dynamic.simulate import HeldCellsGrid, global_plan
@@ -238,7 +239,7 @@ def _execute_order(
     obs_tracks: list[list[Cell | None]] = [
         [_cell(o[0]) if o and o[0] is not None else None] for o in obstacles
     ]
-    planned_soc = sum(a.cost for a in agents)
+    planned_soc = metrics.sum_of_costs([a.cost for a in agents])
     horizon = max([len(a.path) for a in agents] + [len(o) for o in obstacles] + [1])
     limit = max_steps if max_steps is not None else 4 * horizon + 200
     delays = waits_for_others = waits_for_obstacles = 0
@@ -391,7 +392,7 @@ def _execute_order(
         t += 1
         if stalled > horizon + 50:
             break
-    exec_soc = sum(f for f in finish if f >= 0)
+    exec_soc = metrics.sum_of_costs([f for f in finish if f >= 0])
     all_tracks: list[Sequence[Cell | None]] = [*paths, *obs_tracks]
     all_tracks += [[c] * len(paths[0]) if paths else [c] for c in parked]
     m = {
@@ -399,9 +400,9 @@ def _execute_order(
         "n_agents": len(agents),
         "collisions": count_collisions(all_tracks),
         "steps": t,
-        "makespan": max(finish, default=0),
+        "makespan": metrics.makespan(finish),
         "sum_of_costs": exec_soc,
-        "planned_makespan": max((a.cost for a in agents), default=0),
+        "planned_makespan": metrics.makespan([a.cost for a in agents]),
         "planned_sum_of_costs": planned_soc,
         "delay_cost": exec_soc - planned_soc if all(done) else None,
         "injected_delays": delays,
@@ -762,23 +763,23 @@ def _execute_window(
         if len(paths[i]) < t + 1:  # pragma: no cover - every AGV appends once per step
             paths[i] += [pos[i]] * (t + 1 - len(paths[i]))
     done = [finish[i] >= 0 for i in range(n)]
-    planned_soc = sum(a.cost for a in agents)
-    exec_soc = sum(f for f in finish if f >= 0)
+    planned_soc = metrics.sum_of_costs([a.cost for a in agents])
+    exec_soc = metrics.sum_of_costs([f for f in finish if f >= 0])
     all_tracks: list[Sequence[Cell | None]] = [*paths, *obs_tracks]
     all_tracks += [[c] * len(paths[0]) if paths else [c] for c in parked]
     counts = {k: sum(1 for e in events if e["kind"] == k) for k in EVENT_KINDS}
-    planned_ms = max((a.cost for a in agents), default=0)
+    planned_ms = metrics.makespan([a.cost for a in agents])
     m = {
         "completed": int(sum(done)),
         "n_agents": n,
         "collisions": count_collisions(all_tracks),
         "steps": t,
-        "makespan": max(finish, default=0),
+        "makespan": metrics.makespan(finish),
         "sum_of_costs": exec_soc,
         "planned_makespan": planned_ms,
         "planned_sum_of_costs": planned_soc,
         "delay_cost": exec_soc - planned_soc if all(done) else None,
-        "makespan_delay": max(finish, default=0) - planned_ms if all(done) else None,
+        "makespan_delay": metrics.makespan(finish) - planned_ms if all(done) else None,
         "injected_delays": delays,
         "events": counts,
         "safety_waits": safety_waits,

@@ -336,6 +336,12 @@ class LocalPlan:
     best_iteration: int
     history: dict[str, list[float | None]]
 
+    @property
+    def status(self) -> Status:
+        """``solved`` for a feasible path (no penalty), ``timeout`` when the budget ran out
+        before the swarm found one."""
+        return Status.SOLVED if self.feasible else Status.TIMEOUT
+
 
 class SwarmPlanner:
     """Inertia-weight PSO over waypoint-encoded paths (SPEC 7.4).
