@@ -138,11 +138,11 @@ def test_paper_pair_is_cells_21_and_399() -> None:
 def test_key_is_the_documented_hash() -> None:
     params = {"iterations": 3, "ants": 5}
     canonical = json.dumps(
-        {"algorithm": "taca", "goal": [18, 19], "map": "abc",
+        {"algorithm": "taca", "code": "agvplan 9; taca v1", "goal": [18, 19], "map": "abc",
          "params": {"ants": 5, "iterations": 3}, "seed": 7, "start": [0, 1]},
         separators=(",", ":"),
     )
-    assert run_key("abc", (0, 1), (18, 19), "taca", params, 7) == (
+    assert run_key("abc", (0, 1), (18, 19), "taca", params, 7, "agvplan 9; taca v1") == (
         hashlib.sha256(canonical.encode()).hexdigest()[:32]
     )
 

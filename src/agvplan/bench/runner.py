@@ -261,6 +261,7 @@ def _static_row(exp: Experiment, run: RunSpec) -> dict[str, Any]:
         "label": run.label,
         "params": run.params,
         "seed": run.seed,
+        "code_version": run.code_version,
     }
 
 

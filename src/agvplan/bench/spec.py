@@ -62,11 +62,15 @@ of ``generate`` entries (scenario files carry their own).
 
 Run key
 -------
-``sha256`` of the canonical JSON of (map content hash, start, goal, algorithm, the parameters as
-written in the spec after type coercion, seed), first 32 hex digits. The map content hash covers
-the occupancy and the move model, so a renamed or moved map keeps its keys. A dynamic run's key
-hashes the scenario's content instead of start/goal (:func:`dynamic_key`: AGV, obstacles, window,
-PSO, planner after the override, max steps; not its name, description or map reference).
+``sha256`` of the canonical JSON of (map content hash, start, goal, algorithm, the resolved
+parameters -- every parameter the planner will use, defaults included --, seed, code version),
+first 32 hex digits. The code version (:func:`code_version`) is the package version and the
+planner's ``version``, bumped when its results change, so a changed default or engine never lets
+an old row answer a new run. The map content hash covers the occupancy and the move model, so a
+renamed or moved map keeps its keys. A dynamic run's key hashes the scenario's content instead of
+start/goal (:func:`dynamic_key`: AGV, obstacles, window with every default, PSO, planner after
+the override, max steps; not its name, description or map reference). Fleet runs hash the
+``plan_fleet`` parameters as given (they have no typed record yet) and the code version.
 """
 
 from __future__ import annotations
@@ -92,7 +96,7 @@ from agvplan.grid import GridMap
 from agvplan.io.maps import load_map
 from agvplan.io.movingai import read_scen
 from agvplan.io.yamlfile import read_yaml_mapping
-from agvplan.planners.base import get_planner
+from agvplan.planners.base import get_planner, make_planner
 
 __all__ = [
     "AlgorithmSpec",
@@ -276,6 +280,8 @@ class RunSpec:
     source: str | None = None
     scenario: dict[str, Any] | None = field(default=None, repr=False)
     family: str | None = None
+    #: :func:`code_version` of the code that produces the run's result (part of its key)
+    code_version: str = ""
 
 
 @dataclass
@@ -320,6 +326,7 @@ def fleet_key(
     method: str,
     params: dict[str, Any],
     seed: int,
+    code: str = "",
 ) -> str:
     """Stable key of one fleet run: like :func:`run_key` with every AGV's start and goal."""
     payload = {
@@ -329,16 +336,18 @@ def fleet_key(
         "algorithm": method,
         "params": params,
         "seed": int(seed),
+        "code": code,
     }
     return hashlib.sha256(_canonical(payload).encode()).hexdigest()[:32]
 
 
 def dynamic_key(
-    map_digest: str, content: dict[str, Any], algorithm: str, params: dict[str, Any], seed: int
+    map_digest: str, content: dict[str, Any], algorithm: str, params: dict[str, Any], seed: int,
+    code: str = "",
 ) -> str:
     """Stable key of one dynamic run: the map hash, the scenario ``content`` (its document
-    without name, description and map reference, planner override applied), planner, params
-    and run seed."""
+    without name, description and map reference, planner override applied, every window
+    default included), planner, resolved params, run seed and code version."""
     payload = {
         "kind": "dynamic",
         "map": map_digest,
@@ -346,8 +355,17 @@ def dynamic_key(
         "algorithm": algorithm,
         "params": params,
         "seed": int(seed),
+        "code": code,
     }
     return hashlib.sha256(_canonical(payload).encode()).hexdigest()[:32]
+
+
+def _default_params(algorithm: str) -> dict[str, Any]:
+    """The global planner's parameters of a scenario that names none (see
+    :data:`agvplan.dynamic.simulate.DEFAULT_PLANNER_PARAMS`)."""
+    from agvplan.dynamic.simulate import DEFAULT_PLANNER, DEFAULT_PLANNER_PARAMS
+
+    return dict(DEFAULT_PLANNER_PARAMS) if algorithm == DEFAULT_PLANNER else {}
 
 
 def _canonical(obj: Any) -> str:
@@ -361,8 +379,13 @@ def run_key(
     algorithm: str,
     params: dict[str, Any],
     seed: int,
+    code: str = "",
 ) -> str:
-    """Stable key of one run (32 hex digits of a sha256, see the module docstring)."""
+    """Stable key of one run (32 hex digits of a sha256, see the module docstring).
+
+    ``params`` are the resolved parameters (defaults included) and ``code`` the
+    :func:`code_version`, so a changed default or engine never reuses an old row.
+    """
     payload = {
         "map": map_digest,
         "start": [int(start[0]), int(start[1])],
@@ -370,8 +393,32 @@ def run_key(
         "algorithm": algorithm,
         "params": params,
         "seed": int(seed),
+        "code": code,
     }
     return hashlib.sha256(_canonical(payload).encode()).hexdigest()[:32]
+
+
+def code_version(*planners: str) -> str:
+    """The code version of a run: the package version and each planner's ``version``.
+
+    >>> import agvplan
+    >>> code_version("astar") == f"agvplan {agvplan.__version__}; astar v1"
+    True
+    """
+    from agvplan import __version__
+
+    parts = [f"agvplan {__version__}"]
+    parts += [f"{name} v{get_planner(name).version}" for name in dict.fromkeys(planners)]
+    return "; ".join(parts)
+
+
+def resolved_params(algorithm: str, params: dict[str, Any]) -> dict[str, Any]:
+    """Every parameter of ``algorithm`` as the run will use it (defaults included), as JSON.
+
+    >>> resolved_params("iaca-adpa", {"ants": 10})["iterations"]
+    150
+    """
+    return make_planner(algorithm, **params).params.model_dump(mode="json")
 
 
 # --------------------------------------------------------------------------- helpers
@@ -590,17 +637,20 @@ def expand_spec(raw: dict[str, Any], base: Path, source: str = "<spec>") -> Expe
 
     runs: list[RunSpec] = []
     seen: set[str] = set()
+    resolved = [resolved_params(name, params) for name, _, params in algo_runs]
     for mi, (info, pairs) in enumerate(zip(maps, map_pairs, strict=True)):
         for start, goal, bucket, opt in pairs:
-            for name, tag, params in algo_runs:
+            for (name, tag, params), full in zip(algo_runs, resolved, strict=True):
                 stochastic = "stochastic" in get_planner(name).capabilities
                 run_seeds = seeds if stochastic else [0]
                 for seed in run_seeds:
-                    key = run_key(info.hash, start, goal, name, params, seed)
+                    key = run_key(info.hash, start, goal, name, full, seed,
+                                  code_version(name))
                     if key in seen:
                         continue  # the same run listed twice (e.g. overlapping globs)
                     seen.add(key)
-                    runs.append(RunSpec(key, mi, start, goal, name, tag, params, seed, bucket, opt))
+                    runs.append(RunSpec(key, mi, start, goal, name, tag, params, seed, bucket, opt,
+                                        code_version=code_version(name)))
     return _experiment(spec, source, maps, runs)
 
 
@@ -747,14 +797,16 @@ def _expand_fleet(
                     raise fail(f"{where}.scen", exc) from None
                 pairs = tuple((a.start, a.goal) for a in agents)
                 for method, tag, params in configs:
+                    code = code_version("astar", str(params.get("planner", "iaca-adpa")))
                     for seed in seeds:
-                        key = fleet_key(digest, pairs, method, params, seed)
+                        key = fleet_key(digest, pairs, method, params, seed, code)
                         if key in seen:
                             continue
                         seen.add(key)
                         runs.append(RunSpec(
                             key, mi, pairs[0][0], pairs[0][1], method, f"{tag} ({n} AGVs)",
                             params, seed, kind="fleet", agents=pairs, source=scen.name,
+                            code_version=code,
                         ))
     return _experiment(spec, source, maps, runs)
 
@@ -948,13 +1000,16 @@ def _expand_dynamic(
             full = {**doc, "planner": planner}
             content = {k: v for k, v in full.items()
                        if k not in ("name", "description", "map", "builtin", "grid")}
+            code = code_version(algorithm, "pso")
+            full_params = resolved_params(algorithm, params or _default_params(algorithm))
             for seed in seeds:
-                key = dynamic_key(digest, content, algorithm, params, seed)
+                key = dynamic_key(digest, content, algorithm, full_params, seed, code)
                 if key in seen:
                     continue
                 seen.add(key)
                 runs.append(RunSpec(
                     key, mi, tuple(sc.start), tuple(sc.goal), algorithm, tag, params, seed,
                     kind="dynamic", source=sc.name, scenario=full, family=_family(sc.name),
+                    code_version=code,
                 ))
     return _experiment(spec, source, maps, runs)

@@ -34,7 +34,8 @@ from typing import Any
 from agvplan.errors import InputError
 from agvplan.io.atomic import atomic_path, atomic_write_text
 
-__all__ = ["COLUMNS", "EXPORT_COLUMNS", "Store", "environment", "export_results"]
+__all__ = ["COLUMNS", "EXPORT_COLUMNS", "Store", "environment", "export_results",
+           "MixedVersionsError", "mixed_versions"]
 
 DB_NAME = "results.sqlite"
 
@@ -95,6 +96,8 @@ COLUMNS: tuple[tuple[str, str], ...] = (
     ("decision_ms_mean", "REAL"),
     ("decision_ms_median", "REAL"),
     ("trajectory", "TEXT"),
+    # the code version that produced the row (part of its key; NULL in older stores)
+    ("code_version", "TEXT"),
 )
 _NAMES = tuple(c for c, _ in COLUMNS)
 
@@ -107,7 +110,7 @@ EXPORT_COLUMNS = (
     "kind", "agents", "scen", "wall_s", "worker", "error",
     "family", "reached", "steps", "collisions", "waits", "side_waits", "local_replans",
     "block_bypass", "global_replans", "step_asides", "extra_length", "decision_ms_mean",
-    "decision_ms_median",
+    "decision_ms_median", "code_version",
 )
 
 
@@ -272,8 +275,25 @@ def environment() -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- export
-def export_results(out_dir: str | Path, fmt: str = "csv") -> Path:
-    """Write ``DIR/results.csv`` or ``DIR/results.parquet`` (one row per run, atomically)."""
+class MixedVersionsError(InputError):
+    """An export would mix rows of one algorithm from different code versions."""
+
+
+def mixed_versions(store: Store) -> dict[str, list[str]]:
+    """Algorithms (``kind/algorithm``) whose stored rows come from more than one code version
+    (``unknown``: a row of an older agvplan that recorded none), with those versions."""
+    seen: dict[str, set[str]] = {}
+    for kind, algorithm, version in store.iter_rows(("kind", "algorithm", "code_version")):
+        seen.setdefault(f"{kind or 'plan'}/{algorithm}", set()).add(version or "unknown")
+    return {a: sorted(v) for a, v in sorted(seen.items()) if len(v) > 1}
+
+
+def export_results(out_dir: str | Path, fmt: str = "csv", *, mix_versions: bool = False) -> Path:
+    """Write ``DIR/results.csv`` or ``DIR/results.parquet`` (one row per run, atomically).
+
+    Rows of one algorithm from different code versions (an engine changed between two runs
+    into the same directory) are not exported together unless ``mix_versions``.
+    """
     if fmt not in ("csv", "parquet"):
         raise InputError(f"unknown export format {fmt!r}; use csv or parquet")
     if fmt == "parquet":
@@ -285,6 +305,11 @@ def export_results(out_dir: str | Path, fmt: str = "csv") -> Path:
                 "parquet export needs pyarrow: pip install agvplan[parquet]"
             ) from None
     with Store(out_dir, create=False) as store:
+        mixed = mixed_versions(store)
+        if mixed and not mix_versions:
+            algo, versions = next(iter(mixed.items()))
+            raise MixedVersionsError(f"{store.path}: rows of {algo} come from {len(versions)} code "
+                             f"versions ({' | '.join(versions)}); not mixing them")
         data = list(store.iter_rows(EXPORT_COLUMNS))
         out = store.dir / f"results.{fmt}"
         if fmt == "csv":

@@ -135,7 +135,7 @@ def bench(
         )
         raise typer.Exit(130) from None
     print(
-        f"{exp.name}: {summary.done} runs done, {summary.skipped} already stored, "
+        f"{exp.name}: {summary.done} runs done, {summary.skipped} stored rows reused, "
         f"{summary.errors} errors, {summary.elapsed_s:.1f} s, {summary.workers} workers -> "
         f"{Path(out) / 'results.sqlite'}"
         + (
@@ -153,13 +153,19 @@ def export(
     directory: Path = typer.Argument(..., metavar="DIR", help="A bench output directory."),
     csv: bool = typer.Option(False, "--csv", help="Write DIR/results.csv."),
     parquet: bool = typer.Option(False, "--parquet", help="Write DIR/results.parquet (pyarrow)."),
+    mix_versions: bool = typer.Option(
+        False, "--mix-versions",
+        help="Export rows of one algorithm from different code versions together."),
 ) -> None:
     """Write one row per run (key + the plan JSON's scalar keys) as CSV or Parquet."""
-    from agvplan.bench.store import export_results
+    from agvplan.bench.store import MixedVersionsError, export_results
 
     if csv == parquet:
         raise click.UsageError("give exactly one of --csv or --parquet")
-    path = export_results(directory, "csv" if csv else "parquet")
+    try:
+        path = export_results(directory, "csv" if csv else "parquet", mix_versions=mix_versions)
+    except MixedVersionsError as exc:
+        raise InputError(f"{exc} (pass --mix-versions to export them together)") from None
     print(path)
 
 

@@ -120,8 +120,11 @@ class ScenarioSpec(_Strict):
         given = [k for k in ("map", "builtin", "grid") if getattr(self, k) is not None]
         if len(given) != 1:
             raise ValueError("give exactly one of map:, builtin: or grid:")
-        if self.pso is not None and "pso" in self.window.model_fields_set:
-            raise ValueError("give the PSO parameters once: pso: or window.pso:")
+        if self.pso is not None:  # the top-level pso: is the window's PSO
+            if "pso" in self.window.model_fields_set:
+                raise ValueError("give the PSO parameters once: pso: or window.pso:")
+            self.window = self.window.model_copy(update={"pso": self.pso})
+            self.pso = None
         return self
 
 
@@ -146,9 +149,8 @@ class Scenario:
 
     @property
     def window(self) -> WindowConfig:
-        """The scroll-window settings (``window:``, with a top-level ``pso:`` as its PSO)."""
-        w = self.spec.window
-        return w if self.spec.pso is None else w.model_copy(update={"pso": self.spec.pso})
+        """The scroll-window settings (``window:``; a top-level ``pso:`` is its PSO)."""
+        return self.spec.window
 
     def run(self, seed: int | None = None, record: bool = False,
             sets: Mapping[str, Mapping[str, Any]] | None = None) -> SimResult:

@@ -82,6 +82,10 @@ class Planner:
     #: (stops at a time limit with its best path so far), ``colony`` (an ant colony: ``ants``,
     #: ``iterations`` and the SPEC 3 protocol apply).
     capabilities: ClassVar[frozenset[str]] = frozenset()
+    #: The planner's result version: bump it whenever a change alters the results of a seeded
+    #: run (a default, the search, the random draws). It is part of every bench run key, so
+    #: stored rows of an older version never answer a run of the new one.
+    version: ClassVar[int] = 1
 
     def __init__(self, **params: Any) -> None:
         try:
