@@ -391,7 +391,7 @@ def test_scale_without_shared_data_is_skipped_with_a_message(tmp_path, monkeypat
     res = xp.run_paper(cfg)
     assert res.scale is None and "AGVPLAN_SHARED_DATA" in res.scale_note
     report = xp.write_report(res).read_text()
-    assert "--scale skipped" in report
+    assert "scale study skipped" in report
     assert not (tmp_path / "scale.csv").exists()
 
 

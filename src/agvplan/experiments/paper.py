@@ -12,24 +12,31 @@ Every run is independent and seeded, so the results do not depend on the worker 
 
 from __future__ import annotations
 
-import csv
-import json
 import math
-import multiprocessing as mp
 import statistics
 import time
-from collections.abc import Callable, Iterable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol, TypeVar
+from typing import TYPE_CHECKING, Any
 
 from agvplan import metrics
 from agvplan.api import PAPER_GOAL, PAPER_START, builtin_map, builtin_maps, plan
 from agvplan.errors import InputError
+from agvplan.experiments import scale
+from agvplan.experiments.protocol import (
+    PROTOCOL,
+    NoProgress,
+    Progress,
+    RowWriter,
+    execute,
+    mean,
+    pct,
+    protocol_params,
+    write_csv_atomic,
+)
 from agvplan.grid import GridMap
-from agvplan.io.atomic import atomic_path
 from agvplan.io.atomic import atomic_write_text as write_text_atomic
 from agvplan.planners.astar import astar
 from agvplan.planners.base import get_planner
@@ -68,7 +75,6 @@ CONVERGENCE_MAP = "concave_trap"  # Fig. 5: the concave-type obstacle
 COMPARISON_MAP = "classic"  # Fig. 6
 ABLATION_MAPS = ("classic", "concave_trap")
 #: SPEC 3 protocol values; each is passed to the planners that accept it.
-PROTOCOL: dict[str, Any] = {"ants": 100, "iterations": 150, "Q": 1.0, "theta": 10}
 #: Issue 3 point 2 targets for the improved colony.
 TARGET_HIT, TARGET_GAP, TARGET_RUNTIME_S = 0.95, 0.005, 0.030
 
@@ -84,21 +90,6 @@ STAT_COLUMNS = (
 )
 SUMMARY_COLUMNS = ("map", "algorithm") + STAT_COLUMNS
 ABLATION_SUMMARY_COLUMNS = ("map", "variant", "algorithm") + STAT_COLUMNS
-
-T = TypeVar("T")
-R = TypeVar("R")
-
-
-class Progress(Protocol):
-    """Progress reporting: ``task(label, total)`` returns a function called once per run."""
-
-    def task(self, label: str, total: int) -> Callable[[], None]: ...
-
-
-class _NoProgress:
-    def task(self, label: str, total: int) -> Callable[[], None]:
-        return lambda: None
-
 
 # --------------------------------------------------------------------------------- configuration
 @dataclass(frozen=True)
@@ -157,15 +148,6 @@ class PaperConfig:
         return tuple(m for m in maps if m in builtin_maps())
 
 
-def protocol_params(algorithm: str) -> dict[str, Any]:
-    """The SPEC 3 protocol values for ``algorithm``: none unless it is a ``colony``, then the
-    ones its parameters define (Theta only for IACA-ADPA)."""
-    cls = get_planner(algorithm)
-    if "colony" not in cls.capabilities:
-        return {}
-    return {k: v for k, v in PROTOCOL.items() if k in cls.Params.model_fields}
-
-
 @lru_cache(maxsize=32)
 def paper_problem(map_name: str) -> tuple[GridMap, tuple[int, int], tuple[int, int]]:
     """The built-in map with the paper's start (1,19) and goal (19,1) in MovingAI coordinates."""
@@ -195,11 +177,6 @@ class Run:
     history: dict[str, list[float | None]] | None = None
 
 
-def _mean(values: Iterable[float | None]) -> float | None:
-    vals = [float(v) for v in values if v is not None and not math.isnan(v)]
-    return sum(vals) / len(vals) if vals else None
-
-
 def result_row(map_name: str, result: Any) -> dict[str, Any]:
     """The ``results.csv`` row of a :class:`~agvplan.result.PlanResult`."""
     return {
@@ -214,7 +191,7 @@ def result_row(map_name: str, result: Any) -> dict[str, Any]:
         "turning_angle": result.turning_angle,
         "best_iteration": result.best_iteration,
         "stable_iteration": result.stable_iteration,
-        "arrival_rate": _mean(result.history.get("arrival_rate", [])),
+        "arrival_rate": mean(result.history.get("arrival_rate", [])),
         "runtime_s": float(result.runtime_s),
         "path": [[int(x), int(y)] for x, y in result.path],
     }
@@ -231,79 +208,6 @@ def run_job(job: Job) -> Run:
     return Run(job, row, history)
 
 
-def execute(
-    fn: Callable[[T], R], jobs: Sequence[T], workers: int = 1,
-    advance: Callable[[], None] | None = None,
-) -> Iterator[R]:
-    """Apply ``fn`` to ``jobs`` and yield the results in job order.
-
-    With ``workers > 1`` the jobs run in a process pool; since every job is seeded on its own,
-    the results are the same for any worker count. An interrupted run cancels pending jobs.
-    """
-    advance = advance or (lambda: None)
-    if workers <= 1 or len(jobs) <= 1:
-        for job in jobs:
-            out = fn(job)
-            advance()
-            yield out
-        return
-    methods = mp.get_all_start_methods()
-    ctx = mp.get_context("fork" if "fork" in methods else "spawn")
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx)
-    try:
-        futures = [pool.submit(fn, job) for job in jobs]
-        for fut in futures:
-            out = fut.result()
-            advance()
-            yield out
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _cell(value: Any) -> str:
-    if value is None:
-        return ""
-    if isinstance(value, float):
-        return "" if math.isnan(value) else repr(value)
-    if isinstance(value, (list, tuple, dict)):
-        return json.dumps(value, separators=(",", ":"))
-    return str(value)
-
-
-class RowWriter:
-    """A CSV file written and flushed row by row, so an interrupted run keeps finished rows."""
-
-    def __init__(self, path: Path, columns: Sequence[str]) -> None:
-        self.columns = tuple(columns)
-        self._f = open(path, "w", newline="", encoding="utf-8")  # noqa: SIM115
-        self._w = csv.writer(self._f)
-        self._w.writerow(self.columns)
-        self._f.flush()
-
-    def write(self, row: dict[str, Any]) -> None:
-        self._w.writerow([_cell(row.get(c)) for c in self.columns])
-        self._f.flush()
-
-    def close(self) -> None:
-        self._f.close()
-
-    def __enter__(self) -> RowWriter:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-
-def write_csv_atomic(path: Path, columns: Sequence[str], rows: Iterable[dict[str, Any]]) -> None:
-    """Write a whole CSV file atomically (:func:`agvplan.io.atomic.atomic_path`)."""
-    with atomic_path(path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(columns)
-        for row in rows:
-            w.writerow([_cell(row.get(c)) for c in columns])
-
-
-# ------------------------------------------------------------------------------------ summary
 def summarize(
     rows: Sequence[dict[str, Any]], optimum: dict[str, float],
     by: Sequence[str] = ("map", "algorithm"),
@@ -329,17 +233,17 @@ def summarize(
             "runs": len(grp),
             "solved": len(solved),
             "best_length": min(lengths) if lengths else None,
-            "mean_length": _mean(lengths),
+            "mean_length": mean(lengths),
             "std_length": statistics.stdev(lengths) if len(lengths) > 1 else (
                 0.0 if lengths else None),
             "median_length": statistics.median(lengths) if lengths else None,
             "optimal_length": opt,
             "optimal_hit_rate": hits / len(grp),
-            "mean_gap": _mean(v / opt - 1.0 for v in lengths) if opt > 0 else None,
-            "mean_turns": _mean(r["turns"] for r in solved),
-            "mean_convergence_iteration": _mean(r["best_iteration"] for r in solved),
-            "mean_arrival_rate": _mean(r["arrival_rate"] for r in grp),
-            "mean_runtime_s": _mean(r["runtime_s"] for r in grp),
+            "mean_gap": mean(v / opt - 1.0 for v in lengths) if opt > 0 else None,
+            "mean_turns": mean(r["turns"] for r in solved),
+            "mean_convergence_iteration": mean(r["best_iteration"] for r in solved),
+            "mean_arrival_rate": mean(r["arrival_rate"] for r in grp),
+            "mean_runtime_s": mean(r["runtime_s"] for r in grp),
         })
     return out
 
@@ -475,7 +379,7 @@ def run_paper(config: PaperConfig, progress: Progress | None = None) -> PaperRes
     ``ablation.csv`` (row by row) and ``ablation_summary.csv``; ``--scale`` writes ``scale.csv``
     via :mod:`agvplan.experiments.scale`. ``report.md`` is written by :func:`write_report`.
     """
-    progress = progress or _NoProgress()
+    progress = progress or NoProgress()
     t0 = time.perf_counter()
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -520,12 +424,10 @@ def run_paper(config: PaperConfig, progress: Progress | None = None) -> PaperRes
     _dynamic_cases(res, progress)
 
     if config.scale:
-        from agvplan.experiments import scale
-
         data_dir = scale.shared_grid_dir()
         if data_dir is None:
             res.scale_note = (
-                "--scale skipped: the shared MovingAI folder was not found (looked in "
+                "scale study skipped: the shared MovingAI folder was not found (looked in "
                 f"{', '.join(str(p) for p in scale.candidate_dirs())}; set AGVPLAN_SHARED_DATA)."
             )
         else:
@@ -556,13 +458,6 @@ def _dynamic_cases(res: PaperResults, progress: Progress) -> None:
 # ------------------------------------------------------------------------------------ report
 def _f(v: float | None, fmt: str = ".4f") -> str:
     return "–" if v is None else format(v, fmt)
-
-
-def _pct(v: float | None, digits: int = 0) -> str:
-    if v is None:
-        return "–"
-    v = 0.0 if abs(v) < 1e-12 else v  # float noise of equal-length paths
-    return f"{100 * v:.{digits}f} %"
 
 
 def _index(summary: Sequence[dict[str, Any]]) -> dict[tuple[str, str], dict[str, Any]]:
@@ -612,7 +507,7 @@ def claims(summary: Sequence[dict[str, Any]], maps: Sequence[str]) -> dict[str, 
         lines.append(
             f"{m}: the best-so-far length of IACA-ADPA last improved at iteration "
             f"{_f(conv, '.1f')} on average ({when} the paper's 20-40 range); "
-            f"{_pct(hit)} of the runs ended on the A* optimum, mean gap {_pct(s['mean_gap'], 2)}."
+            f"{pct(hit)} of the runs ended on the A* optimum, mean gap {pct(s['mean_gap'], 2)}."
         )
     lines.append(
         "Verdict (counted as holding where IACA-ADPA's mean convergence iteration is at most 40 "
@@ -647,7 +542,7 @@ def claims(summary: Sequence[dict[str, Any]], maps: Sequence[str]) -> dict[str, 
     versus("optimal_hit_rate", "Higher success rate",
            "Paper: IACA-ADPA has 'a higher success rate in searching for the optimal value' than "
            "TACA and IACA (success = the run ends on the optimum, SPEC 9 (a)).",
-           lambda a, b: a > b + 1e-9, "higher than", "lower than", lambda v: _pct(v) + " hits")
+           lambda a, b: a > b + 1e-9, "higher than", "lower than", lambda v: pct(v) + " hits")
     versus("std_length", "Stability",
            "Paper: IACA-ADPA 'is relatively stable' compared with TACA and IACA (measured here as "
            "the standard deviation of the final length over the runs).",
@@ -664,10 +559,10 @@ def _target_lines(summary: Sequence[dict[str, Any]], maps: Sequence[str]) -> lis
         if s is None:
             continue
         checks = [
-            (s["optimal_hit_rate"] >= TARGET_HIT, f"hit rate {_pct(s['optimal_hit_rate'])} "
-             f"(target >= {_pct(TARGET_HIT)})"),
+            (s["optimal_hit_rate"] >= TARGET_HIT, f"hit rate {pct(s['optimal_hit_rate'])} "
+             f"(target >= {pct(TARGET_HIT)})"),
             (s["mean_gap"] is not None and s["mean_gap"] < TARGET_GAP,
-             f"mean gap {_pct(s['mean_gap'], 3)} (target < {_pct(TARGET_GAP, 1)})"),
+             f"mean gap {pct(s['mean_gap'], 3)} (target < {pct(TARGET_GAP, 1)})"),
             (s["mean_runtime_s"] is not None and s["mean_runtime_s"] < TARGET_RUNTIME_S,
              f"run time {_f(1000 * s['mean_runtime_s'], '.1f')} ms (target < "
              f"{1000 * TARGET_RUNTIME_S:.0f} ms)"),
@@ -689,9 +584,9 @@ def _summary_table(summary: Sequence[dict[str, Any]], key: str = "algorithm") ->
         lines.append(
             f"| {s[key]} | {s['solved']}/{s['runs']} | {_f(s['best_length'])} | "
             f"{_f(s['mean_length'])} ± {_f(s['std_length'], '.3f')} | {_f(s['median_length'])} | "
-            f"{_pct(s['optimal_hit_rate'])} | {_pct(s['mean_gap'], 2)} | "
+            f"{pct(s['optimal_hit_rate'])} | {pct(s['mean_gap'], 2)} | "
             f"{_f(s['mean_turns'], '.1f')} | {_f(s['mean_convergence_iteration'], '.1f')} | "
-            f"{_pct(s['mean_arrival_rate'])} | "
+            f"{pct(s['mean_arrival_rate'])} | "
             f"{_f(None if s['mean_runtime_s'] is None else 1000 * s['mean_runtime_s'], '.1f')} ms |"
         )
     return lines
@@ -704,7 +599,7 @@ def _ablation_lines(res: PaperResults) -> list[str]:
     for s in res.ablation_summary:
         lines.append(
             f"| {s['map']} | `{s['variant']}` | {desc.get(s['variant'], '')} | "
-            f"{_pct(s['optimal_hit_rate'])} | {_pct(s['mean_gap'], 2)} | "
+            f"{pct(s['optimal_hit_rate'])} | {pct(s['mean_gap'], 2)} | "
             f"{_f(s['mean_convergence_iteration'], '.1f')} | {_f(s['mean_turns'], '.1f')} | "
             f"{_f(None if s['mean_runtime_s'] is None else 1000 * s['mean_runtime_s'], '.1f')} ms |"
         )
@@ -729,13 +624,13 @@ def _ablation_lines(res: PaperResults) -> list[str]:
             worst = max(others, key=delta)
             best = min(others, key=delta)
             loss = (f"the largest loss comes from `{worst['variant']}` (gap "
-                    f"{_pct(worst['mean_gap'], 2)}, hits {_pct(worst['optimal_hit_rate'])})"
+                    f"{pct(worst['mean_gap'], 2)}, hits {pct(worst['optimal_hit_rate'])})"
                     if delta(worst) > 1e-12 else "no single switch makes the mean gap worse")
-            gain = (f"the largest gain from `{best['variant']}` (gap {_pct(best['mean_gap'], 2)}, "
-                    f"hits {_pct(best['optimal_hit_rate'])})"
+            gain = (f"the largest gain from `{best['variant']}` (gap {pct(best['mean_gap'], 2)}, "
+                    f"hits {pct(best['optimal_hit_rate'])})"
                     if delta(best) < -1e-12 else "no single switch makes it better")
-            lines.append(f"- {m}, {fam} (mean gap {_pct(ref['mean_gap'], 2)}, hits "
-                         f"{_pct(ref['optimal_hit_rate'])}): {loss}; {gain}.")
+            lines.append(f"- {m}, {fam} (mean gap {pct(ref['mean_gap'], 2)}, hits "
+                         f"{pct(ref['optimal_hit_rate'])}): {loss}; {gain}.")
     return lines
 
 

@@ -21,14 +21,14 @@ import numpy as np
 
 from agvplan import metrics
 from agvplan.api import load_map, plan
-from agvplan.experiments.paper import (
+from agvplan.experiments.protocol import (
     PROTOCOL,
+    NoProgress,
     Progress,
     RowWriter,
-    _mean,
-    _NoProgress,
-    _pct,
     execute,
+    mean,
+    pct,
     protocol_params,
     write_csv_atomic,
 )
@@ -127,7 +127,7 @@ def run_scale_job(job: ScaleJob) -> dict[str, Any]:
         "algorithm": job.algorithm, "seed": job.seed, "status": r.status.value,
         "length": r.length, "optimal_length": opt, "gap": gap, "turns": r.turns,
         "iterations": r.iterations, "best_iteration": r.best_iteration,
-        "arrival_rate": _mean(r.history.get("arrival_rate", [])),
+        "arrival_rate": mean(r.history.get("arrival_rate", [])),
         "runtime_s": float(r.runtime_s),
         "time_limit_hit": int((r.iterations or 0) < PROTOCOL["iterations"]),
         "path_steps": len(r.path),
@@ -159,12 +159,12 @@ def scale_summary(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
             "map": m, "algorithm": a, "width": grp[0]["width"], "height": grp[0]["height"],
             "free_cells": grp[0]["free_cells"], "runs": len(grp),
             "success_rate": len(solved) / len(grp), "optimal_rate": len(opt) / len(grp),
-            "mean_gap": _mean(gaps), "max_gap": max(gaps) if gaps else None,
-            "mean_runtime_s": _mean(r["runtime_s"] for r in grp),
+            "mean_gap": mean(gaps), "max_gap": max(gaps) if gaps else None,
+            "mean_runtime_s": mean(r["runtime_s"] for r in grp),
             "time_limit_hits": len(lim),
-            "mean_iterations_when_limited": _mean(r["iterations"] for r in lim),
-            "mean_arrival_rate": _mean(r["arrival_rate"] for r in grp),
-            "ms_per_iteration": _mean(1000 * r["runtime_s"] / r["iterations"]
+            "mean_iterations_when_limited": mean(r["iterations"] for r in lim),
+            "mean_arrival_rate": mean(r["arrival_rate"] for r in grp),
+            "ms_per_iteration": mean(1000 * r["runtime_s"] / r["iterations"]
                                       for r in grp if r["iterations"]),
         })
     return out
@@ -183,7 +183,7 @@ def run_scale(
     progress: Progress | None = None, algorithms: Sequence[str] = SCALE_ALGORITHMS, seed: int = 0,
 ) -> ScaleResults:
     """Run the scale experiment; write ``scale.csv`` (row by row) and ``scale_summary.csv``."""
-    progress = progress or _NoProgress()
+    progress = progress or NoProgress()
     res = ScaleResults(time_limit=time_limit)
     jobs: list[ScaleJob] = []
     for folder, name in maps:
@@ -214,8 +214,8 @@ def _map_facts(res: ScaleResults, algorithm: str, s: dict[str, Any]) -> list[str
     solved = [r for r in rows if r["status"] == "solved" and r["gap"] is not None]
     parts = []
     if failed:
-        arrival = _mean(r["arrival_rate"] for r in failed)
-        its = _mean(r["iterations"] for r in failed)
+        arrival = mean(r["arrival_rate"] for r in failed)
+        its = mean(r["iterations"] for r in failed)
         text = (f"The {len(failed)} unsolved rows have scen optima from "
                 f"{min(r['optimal_length'] for r in failed):.0f} to "
                 f"{max(r['optimal_length'] for r in failed):.0f} (the map's rows go up to "
@@ -224,7 +224,7 @@ def _map_facts(res: ScaleResults, algorithm: str, s: dict[str, Any]) -> list[str
                 f"{res.time_limit:g} s limit")
         if arrival is not None and its is not None:
             text += (f" after {its:.0f} iterations with a mean ant arrival rate of "
-                     f"{_pct(arrival, 1)}")
+                     f"{pct(arrival, 1)}")
             if arrival < 0.01:
                 text += (": almost no ant ever reached the goal, most likely because over "
                          "distances this long the ants' walk, guided only by the distance to "
@@ -232,16 +232,16 @@ def _map_facts(res: ScaleResults, algorithm: str, s: dict[str, Any]) -> list[str
                          "no pheromone trail to reinforce")
         parts.append(text + ".")
     if limited:
-        ms = _mean(1000 * r["runtime_s"] / r["iterations"] for r in limited if r["iterations"])
+        ms = mean(1000 * r["runtime_s"] / r["iterations"] for r in limited if r["iterations"])
         parts.append(
             f"{len(limited)} of {len(rows)} runs hit the time limit after "
-            f"{_mean(r['iterations'] for r in limited):.0f} of {PROTOCOL['iterations']} "
+            f"{mean(r['iterations'] for r in limited):.0f} of {PROTOCOL['iterations']} "
             f"iterations on average ({ms:.0f} ms per iteration of {PROTOCOL['ants']} ants there): "
             "every ant walks a whole start-goal path, so an iteration costs time in proportion to "
             "ants x path length, and a longer --scale-time-limit buys more iterations.")
     if solved and s["mean_gap"] is not None and s["mean_gap"] > 0.01:
-        conv = _mean(r["best_iteration"] for r in solved)
-        its = _mean(r["iterations"] for r in solved)
+        conv = mean(r["best_iteration"] for r in solved)
+        its = mean(r["iterations"] for r in solved)
         if conv is not None and its is not None:
             parts.append(
                 f"The solved runs last improved their best path at iteration {conv:.0f} on "
@@ -250,10 +250,10 @@ def _map_facts(res: ScaleResults, algorithm: str, s: dict[str, Any]) -> list[str
     if len(solved) > 1:
         far = sorted(solved, key=lambda r: r["optimal_length"])
         near, half = far[: len(far) // 2], far[len(far) // 2:]
-        g_near, g_far = _mean(r["gap"] for r in near), _mean(r["gap"] for r in half)
+        g_near, g_far = mean(r["gap"] for r in near), mean(r["gap"] for r in half)
         if g_near is not None and g_far is not None:
-            parts.append(f"Gap on the shorter half of the solved rows {_pct(g_near, 2)}, on the "
-                         f"longer half {_pct(g_far, 2)}.")
+            parts.append(f"Gap on the shorter half of the solved rows {pct(g_near, 2)}, on the "
+                         f"longer half {pct(g_far, 2)}.")
     return parts
 
 
@@ -267,15 +267,15 @@ def _breakdown(res: ScaleResults, algorithm: str) -> str:
     if not bad:
         return (f"{algorithm}: no breakdown up to {summ[-1]['map']} ({summ[-1]['free_cells']} free "
                 f"cells): every row solved, mean gap at most 1 % (largest mean gap "
-                f"{_pct(max(s['mean_gap'] or 0 for s in summ), 2)}).")
+                f"{pct(max(s['mean_gap'] or 0 for s in summ), 2)}).")
     parts = []
     for i, name in enumerate(dict.fromkeys([bad[0]["map"], summ[-1]["map"]])):
         s = next(x for x in summ if x["map"] == name)
         lead = (f"{algorithm} first breaks down on" if i == 0 else "On the largest map,")
         parts.append(
             f"{lead} {s['map']} ({s['width']}x{s['height']}, {s['free_cells']} free cells): "
-            f"{_pct(s['success_rate'])} of rows solved, {_pct(s['optimal_rate'])} optimal, mean "
-            f"gap of the solved rows {_pct(s['mean_gap'], 2)} (max {_pct(s['max_gap'], 1)})"
+            f"{pct(s['success_rate'])} of rows solved, {pct(s['optimal_rate'])} optimal, mean "
+            f"gap of the solved rows {pct(s['mean_gap'], 2)} (max {pct(s['max_gap'], 1)})"
             + (f"; {good[-1]['map']} was still fine" if i == 0 and good
                and good[-1]["free_cells"] < s["free_cells"] else "") + ".")
         parts += _map_facts(res, algorithm, s)
@@ -295,8 +295,8 @@ def scale_report_lines(res: ScaleResults) -> list[str]:
     for s in sorted(res.summary, key=lambda s: (s["free_cells"], s["algorithm"])):
         lines.append(
             f"| {s['map']} | {s['width']}x{s['height']} | {s['free_cells']} | {s['algorithm']} | "
-            f"{_pct(s['success_rate'])} | {_pct(s['optimal_rate'])} | {_pct(s['mean_gap'], 2)} | "
-            f"{_pct(s['max_gap'], 2)} | {s['time_limit_hits']}/{s['runs']} | "
+            f"{pct(s['success_rate'])} | {pct(s['optimal_rate'])} | {pct(s['mean_gap'], 2)} | "
+            f"{pct(s['max_gap'], 2)} | {s['time_limit_hits']}/{s['runs']} | "
             f"{1000 * (s['mean_runtime_s'] or math.nan):.0f} ms |"
         )
     lines.append("")
