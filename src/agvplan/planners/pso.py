@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -402,8 +403,8 @@ class SwarmPlanner:
             the distance by which the walk misses the target.
         """
         p = self.params
-        w_map, h_map = grid.width, grid.height
-        xlo, xhi, ylo, yhi = bounds if bounds is not None else (0, w_map - 1, 0, h_map - 1)
+        xlo, xhi, ylo, yhi = bounds if bounds is not None else (0, grid.width - 1, 0,
+                                                                grid.height - 1)
         ox, oy = origin if origin is not None else start
         blk = grid.blocked if blocked is None else blocked
         if predictions is None or len(predictions) == 0:
@@ -413,132 +414,155 @@ class SwarmPlanner:
             pred = np.ascontiguousarray(predictions, dtype=np.int64)
             unk = (np.zeros(len(pred), np.bool_) if unknown is None
                    else np.ascontiguousarray(unknown, dtype=np.bool_))
-        m = p.waypoints
-        d = 2 * m
-        lo = np.tile(np.array([xlo - ox, ylo - oy], float), m)
-        hi = np.tile(np.array([xhi - ox, yhi - oy], float), m)
-        expand = None  # lateral encoding: particle -> waypoint coordinates
-        delta = (target[0] - start[0], target[1] - start[1])
-        ax_long = 0 if abs(delta[0]) >= abs(delta[1]) else 1
-        n_long = abs(delta[ax_long])
-        if p.encoding == "lateral" and n_long >= 2 and decoding == "line":
-            # one lateral offset per step along the dominant axis of start -> target
-            m = n_long - 1
-            d = m
-            sgn = 1 if delta[ax_long] > 0 else -1
-            org = (ox, oy)
-            long_rel = np.array([start[ax_long] + sgn * (i + 1) - org[ax_long]
-                                 for i in range(m)], float)
-            lat_lo = (ylo - oy) if ax_long == 0 else (xlo - ox)
-            lat_hi = (yhi - oy) if ax_long == 0 else (xhi - ox)
-            lo = np.full(d, float(lat_lo))
-            hi = np.full(d, float(lat_hi))
-            lat_axis = 1 - ax_long
-
-            def expand(Xl: np.ndarray) -> np.ndarray:
-                full = np.empty((Xl.shape[0], 2 * m))
-                full[:, ax_long::2] = long_rel
-                full[:, lat_axis::2] = Xl
-                return full
+        box = (xlo, xhi, ylo, yhi)
+        enc = _encoding(p, start, target, (ox, oy), box, decoding)
         if vmax is None:
             vmax = max(1.0, 0.5 * max(xhi - xlo, yhi - ylo))
-        eight = grid.connectivity == 8
-        cc = grid.corner_cutting
-        n_p = p.particles
-
-        cost = np.empty(n_p)
-        pen = np.empty(n_p, np.int64)
-        length = np.empty(n_p)
-
         greedy = decoding == "greedy"
         nbr = grid.neighbor_table() if greedy else None
 
-        def evaluate_swarm(X: np.ndarray, cost=cost, pen=pen, length=length) -> None:
-            if expand is not None:
-                X = expand(X)
+        def evaluate_swarm(X: np.ndarray, cost: np.ndarray, pen: np.ndarray,
+                           length: np.ndarray) -> None:
+            if enc.expand is not None:
+                X = enc.expand(X)
             if greedy:
                 _evaluate_greedy(X, ox, oy, start[0], start[1], target[0], target[1], xlo, xhi,
-                                 ylo, yhi, nbr, w_map, h_map, p.lam_static, p.lam_turn, cost,
-                                 pen, length)
+                                 ylo, yhi, nbr, grid.width, grid.height, p.lam_static,
+                                 p.lam_turn, cost, pen, length)
                 return
             _evaluate(X, ox, oy, start[0], start[1], target[0], target[1], xlo, xhi, ylo, yhi,
-                      eight, cc, blk, pred, unk, p.lam_static, p.lam_dynamic, p.lam_corner,
-                      p.lam_turn, cost, pen, length)
+                      grid.connectivity == 8, grid.corner_cutting, blk, pred, unk,
+                      p.lam_static, p.lam_dynamic, p.lam_corner, p.lam_turn, cost, pen, length)
 
         t0 = time.perf_counter()
-        X = rng.uniform(lo, hi, size=(n_p, d))
-        free_y, free_x = np.nonzero(~blk[ylo : yhi + 1, xlo : xhi + 1])
-        if expand is not None:
-            # particle 0: the straight line's lateral offsets
-            lat0 = start[1 - ax_long] - (oy if ax_long == 0 else ox)
-            X[0] = lat0 + (np.arange(1, m + 1) / n_long) * delta[1 - ax_long]
-        elif len(free_x):
-            # waypoints start on free cells of the window (uniform among them, jittered)
-            pick = rng.integers(0, len(free_x), size=(n_p, m))
-            jit = rng.uniform(-0.5, 0.5, size=(n_p, d))
-            X[:, 0::2] = free_x[pick] + xlo - ox + jit[:, 0::2]
-            X[:, 1::2] = free_y[pick] + ylo - oy + jit[:, 1::2]
-        # particle 0: waypoints evenly on the straight segment start -> target
-        for i in range(m if expand is None else 0):
-            f = (i + 1) / (m + 1)
-            X[0, 2 * i] = start[0] + f * (target[0] - start[0]) - ox
-            X[0, 2 * i + 1] = start[1] + f * (target[1] - start[1]) - oy
-        X = np.clip(X, lo, hi)
-        V = np.zeros_like(X)
-        evaluate_swarm(X)
-        pbest = X.copy()
-        pcost = cost.copy()
-        ppen = pen.copy()
-        g = int(np.argmin(pcost))
-        gbest = pbest[g].copy()
-        gcost = float(pcost[g])
-        gpen = int(ppen[g])
-        best_it = 0
-        hist: dict[str, list[float | None]] = {"iteration_best": [], "best_so_far": [],
-                                                "mean": [], "arrival_rate": []}
-        unchanged = 0
-        it = 0
-        for it in range(1, p.iterations + 1):
-            frac = (it - 1) / max(1, p.iterations - 1)
-            w = p.w_start - (p.w_start - p.w_end) * frac
-            r1 = rng.random((n_p, d))
-            r2 = rng.random((n_p, d))
-            X, V = pso_step(X, V, pbest, gbest, w, p.c1, p.c2, r1, r2, vmax, lo, hi)
-            evaluate_swarm(X)
-            better = cost < pcost
-            pbest[better] = X[better]
-            pcost[better] = cost[better]
-            ppen[better] = pen[better]
-            g = int(np.argmin(pcost))
-            feas = pen == 0
-            hist["iteration_best"].append(float(length[feas].min()) if feas.any() else None)
-            hist["mean"].append(float(length[feas].mean()) if feas.any() else None)
-            hist["arrival_rate"].append(float(feas.mean()))
-            if pcost[g] < gcost - 1e-12:
-                gcost = float(pcost[g])
-                gbest = pbest[g].copy()
-                gpen = int(ppen[g])
-                best_it = it
-                unchanged = 0
-            else:
-                unchanged += 1
-            hist["best_so_far"].append(gcost if gpen == 0 else None)
-            if gpen == 0 and unchanged >= p.patience:
-                break
-            if time_limit is not None and time.perf_counter() - t0 > time_limit:
-                break
+        X = _initial_swarm(enc, rng, p.particles, blk, start, target, (ox, oy), box)
+        gbest, best_it, it, hist = _fly(p, evaluate_swarm, X, enc, rng, vmax, t0, time_limit)
         # decode the best
-        one = gbest[None, :].copy()
-        c1 = np.empty(1)
-        p1 = np.empty(1, np.int64)
-        l1 = np.empty(1)
-        evaluate_swarm(one, c1, p1, l1)
+        c1, p1, l1 = np.empty(1), np.empty(1, np.int64), np.empty(1)
+        evaluate_swarm(gbest[None, :].copy(), c1, p1, l1)
         gpen = int(p1[0])
-        xbest = gbest if expand is None else expand(gbest[None, :])[0]
-        path = decode(grid, xbest, start, target, origin=(ox, oy), bounds=(xlo, xhi, ylo, yhi),
+        xbest = gbest if enc.expand is None else enc.expand(gbest[None, :])[0]
+        path = decode(grid, xbest, start, target, origin=(ox, oy), bounds=box,
                       decoding=decoding)
         return LocalPlan(path=path, feasible=gpen == 0, cost=float(c1[0]), penalty=gpen,
                          length=float(l1[0]), iterations=it, best_iteration=best_it, history=hist)
+
+
+@dataclass
+class _Encoding:
+    """A particle's coordinates: ``d`` numbers in ``[lo, hi]``; ``expand`` maps a lateral
+    encoding to the ``2 m`` waypoint coordinates (``None``: they are the waypoints)."""
+
+    m: int
+    d: int
+    lo: np.ndarray
+    hi: np.ndarray
+    expand: Callable[[np.ndarray], np.ndarray] | None
+    ax_long: int
+    n_long: int
+    delta: Cell
+
+
+def _encoding(p: PSOParams, start: Cell, target: Cell, origin: Cell,
+              box: tuple[int, int, int, int], decoding: str) -> _Encoding:
+    """The waypoint encoding [L], or one lateral offset per step along the dominant axis."""
+    (ox, oy), (xlo, xhi, ylo, yhi) = origin, box
+    m = p.waypoints
+    lo = np.tile(np.array([xlo - ox, ylo - oy], float), m)
+    hi = np.tile(np.array([xhi - ox, yhi - oy], float), m)
+    delta = (target[0] - start[0], target[1] - start[1])
+    ax_long = 0 if abs(delta[0]) >= abs(delta[1]) else 1
+    n_long = abs(delta[ax_long])
+    if not (p.encoding == "lateral" and n_long >= 2 and decoding == "line"):
+        return _Encoding(m, 2 * m, lo, hi, None, ax_long, n_long, delta)
+    m = n_long - 1
+    sgn = 1 if delta[ax_long] > 0 else -1
+    long_rel = np.array([start[ax_long] + sgn * (i + 1) - origin[ax_long] for i in range(m)],
+                        float)
+    lat_lo = (ylo - oy) if ax_long == 0 else (xlo - ox)
+    lat_hi = (yhi - oy) if ax_long == 0 else (xhi - ox)
+    lat_axis = 1 - ax_long
+
+    def expand(Xl: np.ndarray) -> np.ndarray:
+        full = np.empty((Xl.shape[0], 2 * m))
+        full[:, ax_long::2] = long_rel
+        full[:, lat_axis::2] = Xl
+        return full
+
+    return _Encoding(m, m, np.full(m, float(lat_lo)), np.full(m, float(lat_hi)), expand,
+                     ax_long, n_long, delta)
+
+
+def _initial_swarm(enc: _Encoding, rng: np.random.Generator, n_p: int, blk: np.ndarray,
+                   start: Cell, target: Cell, origin: Cell,
+                   box: tuple[int, int, int, int]) -> np.ndarray:
+    """Initial positions: uniform, waypoints on free window cells, particle 0 on the line."""
+    (ox, oy), (xlo, xhi, ylo, yhi) = origin, box
+    m = enc.m
+    X = rng.uniform(enc.lo, enc.hi, size=(n_p, enc.d))
+    free_y, free_x = np.nonzero(~blk[ylo : yhi + 1, xlo : xhi + 1])
+    if enc.expand is not None:
+        # particle 0: the straight line's lateral offsets
+        lat0 = start[1 - enc.ax_long] - (oy if enc.ax_long == 0 else ox)
+        X[0] = lat0 + (np.arange(1, m + 1) / enc.n_long) * enc.delta[1 - enc.ax_long]
+    elif len(free_x):
+        # waypoints start on free cells of the window (uniform among them, jittered)
+        pick = rng.integers(0, len(free_x), size=(n_p, m))
+        jit = rng.uniform(-0.5, 0.5, size=(n_p, enc.d))
+        X[:, 0::2] = free_x[pick] + xlo - ox + jit[:, 0::2]
+        X[:, 1::2] = free_y[pick] + ylo - oy + jit[:, 1::2]
+    # particle 0: waypoints evenly on the straight segment start -> target
+    for i in range(m if enc.expand is None else 0):
+        f = (i + 1) / (m + 1)
+        X[0, 2 * i] = start[0] + f * (target[0] - start[0]) - ox
+        X[0, 2 * i + 1] = start[1] + f * (target[1] - start[1]) - oy
+    return np.clip(X, enc.lo, enc.hi)
+
+
+def _fly(p: PSOParams, evaluate_swarm: Callable[..., None], X: np.ndarray, enc: _Encoding,
+         rng: np.random.Generator, vmax: float, t0: float, time_limit: float | None,
+         ) -> tuple[np.ndarray, int, int, dict[str, list[float | None]]]:
+    """The PSO iterations (SPEC 7.4): ``(gbest, best iteration, iterations, history)``."""
+    n_p, d = X.shape
+    cost, pen, length = np.empty(n_p), np.empty(n_p, np.int64), np.empty(n_p)
+    V = np.zeros_like(X)
+    evaluate_swarm(X, cost, pen, length)
+    pbest, pcost, ppen = X.copy(), cost.copy(), pen.copy()
+    g = int(np.argmin(pcost))
+    gbest, gcost, gpen = pbest[g].copy(), float(pcost[g]), int(ppen[g])
+    best_it = 0
+    hist: dict[str, list[float | None]] = {"iteration_best": [], "best_so_far": [],
+                                            "mean": [], "arrival_rate": []}
+    unchanged = 0
+    it = 0
+    for it in range(1, p.iterations + 1):
+        frac = (it - 1) / max(1, p.iterations - 1)
+        w = p.w_start - (p.w_start - p.w_end) * frac
+        r1 = rng.random((n_p, d))
+        r2 = rng.random((n_p, d))
+        X, V = pso_step(X, V, pbest, gbest, w, p.c1, p.c2, r1, r2, vmax, enc.lo, enc.hi)
+        evaluate_swarm(X, cost, pen, length)
+        better = cost < pcost
+        pbest[better] = X[better]
+        pcost[better] = cost[better]
+        ppen[better] = pen[better]
+        g = int(np.argmin(pcost))
+        feas = pen == 0
+        hist["iteration_best"].append(float(length[feas].min()) if feas.any() else None)
+        hist["mean"].append(float(length[feas].mean()) if feas.any() else None)
+        hist["arrival_rate"].append(float(feas.mean()))
+        if pcost[g] < gcost - 1e-12:
+            gcost, gbest, gpen = float(pcost[g]), pbest[g].copy(), int(ppen[g])
+            best_it = it
+            unchanged = 0
+        else:
+            unchanged += 1
+        hist["best_so_far"].append(gcost if gpen == 0 else None)
+        if gpen == 0 and unchanged >= p.patience:
+            break
+        if time_limit is not None and time.perf_counter() - t0 > time_limit:
+            break
+    return gbest, best_it, it, hist
 
 
 def decode(
