@@ -197,20 +197,152 @@ def count_collisions(paths: Sequence[Sequence[Cell | None]]) -> int:
     return n + crossings // 2  # each crossing was seen from both of its diagonals
 
 
-def _execute_order(
-    result: FleetResult,
-    cfg: ExecutionConfig,
-    *,
-    seed: int,
-    obstacles: Sequence[Sequence[Cell | None]],
-) -> Execution:
-    """The planned-order executor (``local="order"``, see the module docstring)."""
-    delay_prob, margin, max_steps = cfg.delay_prob, cfg.margin, cfg.max_steps
-    rng = np.random.default_rng(seed)
-    agents = [a for a in result.agents if a.solved]
-    parked = [_cell(a.spec.start) for a in result.agents
-              if not a.solved and result.failed_on_map]
-    routes = [_route(a.path) for a in agents]
+@dataclass
+class VehicleStep:
+    """What the manned vehicles did in one step (:meth:`MannedVehicles.step`)."""
+
+    now: set[Cell]  # their cells before the step
+    next: set[Cell]  # their cells after it
+    moves: list[tuple[Cell, Cell]]
+    blocked: set[Cell]  # occupied cells a vehicle waits in front of
+    waiting: dict[Cell, Cell]  # occupied cell -> the cell of a vehicle waiting in front of it
+    ahead: set[Cell]  # the next cells (up to 4) of every vehicle on the map that moves on
+
+
+class MannedVehicles:
+    """The manned vehicles of an execution, shared by both modes.
+
+    Each follows its timed path (``None`` = not on the map yet), waits while its next cell is
+    occupied (by an AGV, a parked AGV or another vehicle) and leaves after its last cell.
+    ``tracks`` records every vehicle's cell at every step.
+    """
+
+    def __init__(self, obstacles: Sequence[Sequence[Cell | None]]) -> None:
+        self.paths = obstacles
+        self.ptr = [0] * len(obstacles)
+        self.tracks: list[list[Cell | None]] = [
+            [_cell(o[0]) if o and o[0] is not None else None] for o in obstacles
+        ]
+
+    def busy(self) -> bool:
+        """Whether a vehicle has not left the scene yet."""
+        return any(p < len(o) for p, o in zip(self.ptr, self.paths, strict=True))
+
+    def cells(self) -> list[Cell | None]:
+        """Every vehicle's cell now (``None``: absent or gone)."""
+        return [None if p >= len(o) else _opt_cell(o[p])
+                for p, o in zip(self.ptr, self.paths, strict=True)]
+
+    def step(self, occupied: set[Cell]) -> VehicleStep:
+        """Advance every vehicle one step unless its next cell is occupied."""
+        out = VehicleStep(set(), set(), [], set(), {}, set())
+        cur_all = {c for c in self.cells() if c is not None}
+        for j, o in enumerate(self.paths):
+            p = self.ptr[j]
+            if p >= len(o):
+                self.tracks[j].append(None)
+                continue
+            cur = _opt_cell(o[p])
+            if cur is not None:
+                out.now.add(cur)
+            if p + 1 >= len(o):
+                self.ptr[j] += 1  # leaves the scene after its last cell
+                self.tracks[j].append(None)
+                continue
+            nxt = _opt_cell(o[p + 1])
+            if cur is not None:
+                out.ahead.update(_cell(c) for c in o[p : p + 4] if c is not None)
+            if nxt is not None and nxt != cur and (
+                nxt in occupied or nxt in cur_all or nxt in out.next
+            ):
+                if nxt in occupied:
+                    out.blocked.add(nxt)
+                    if cur is not None:
+                        out.waiting[nxt] = cur
+                if cur is not None:  # waits; an absent one appears later instead
+                    out.next.add(cur)
+                self.tracks[j].append(cur)
+                continue
+            self.ptr[j] += 1
+            if nxt is not None:
+                out.next.add(nxt)
+                if cur is not None and nxt != cur:
+                    out.moves.append((cur, nxt))
+            self.tracks[j].append(nxt)
+        return out
+
+
+@dataclass
+class _Fleet:
+    """The AGVs of an execution, shared by both modes: the planned ones (in priority order),
+    the parked ones (unplanned, standing at their starts), executed paths and arrival steps."""
+
+    agents: list[Any]
+    parked: list[Cell]
+    paths: list[list[Cell]] = field(default_factory=list)
+    finish: list[int] = field(default_factory=list)  # arrival at the last goal, -1 = not yet
+
+    @classmethod
+    def of(cls, result: FleetResult) -> _Fleet:
+        agents = [a for a in result.agents if a.solved]
+        parked = [_cell(a.spec.start) for a in result.agents
+                  if not a.solved and result.failed_on_map]
+        return cls(agents, parked)
+
+    def horizon(self, obstacles: Sequence[Sequence[Cell | None]]) -> int:
+        """The longest planned path or vehicle track."""
+        return max([len(a.path) for a in self.agents] + [len(o) for o in obstacles] + [1])
+
+    def step_limit(self, max_steps: int | None, obstacles: Sequence[Sequence[Cell | None]]) -> int:
+        """``max_steps``, by default 4 x the horizon + 200."""
+        return max_steps if max_steps is not None else 4 * self.horizon(obstacles) + 200
+
+    def collisions(self, vehicles: MannedVehicles) -> int:
+        """Collisions among the executed paths, the vehicles and the parked AGVs."""
+        tracks: list[Sequence[Cell | None]] = [*self.paths, *vehicles.tracks]
+        tracks += [[c] * len(self.paths[0]) if self.paths else [c] for c in self.parked]
+        return count_collisions(tracks)
+
+    def outcome(self, t: int, vehicles: MannedVehicles) -> dict[str, Any]:
+        """The metrics both modes report first (counts, makespan, sums of costs)."""
+        done = [f >= 0 for f in self.finish]
+        exec_soc = metrics.sum_of_costs([f for f in self.finish if f >= 0])
+        planned_soc = metrics.sum_of_costs([a.cost for a in self.agents])
+        return {
+            "completed": int(sum(done)),
+            "n_agents": len(self.agents),
+            "collisions": self.collisions(vehicles),
+            "steps": t,
+            "makespan": metrics.makespan(self.finish),
+            "sum_of_costs": exec_soc,
+            "planned_makespan": metrics.makespan([a.cost for a in self.agents]),
+            "planned_sum_of_costs": planned_soc,
+            "delay_cost": exec_soc - planned_soc if all(done) else None,
+        }
+
+    def unfinished(self) -> list[Any]:
+        """Ids of the AGVs that did not reach their last goal."""
+        return [a.spec.id for a, f in zip(self.agents, self.finish, strict=True) if f < 0]
+
+
+def _visit_order(routes: list[tuple[list[Cell], list[int], list[int]]],
+                 ) -> dict[tuple[int, int], tuple[int, int] | None]:
+    """For every route node ``(AGV, k)`` the node planned to visit its cell just before it."""
+    visits: dict[Cell, list[tuple[int, int, int]]] = {}
+    for i, (cells, arr, _) in enumerate(routes):
+        for k, c in enumerate(cells):
+            visits.setdefault(c, []).append((arr[k], i, k))
+    prev: dict[tuple[int, int], tuple[int, int] | None] = {}
+    for lst in visits.values():
+        lst.sort()
+        for n, (_, i, k) in enumerate(lst):
+            prev[(i, k)] = None if n == 0 else (lst[n - 1][1], lst[n - 1][2])
+    return prev
+
+
+def _service_times(agents: list[Any], routes: list[tuple[list[Cell], list[int], list[int]]],
+                   ) -> list[list[int]]:
+    """Service time at every route node (at the intermediate goals, 0 elsewhere)."""
     services = []
     for a, (cells, _, _) in zip(agents, routes, strict=True):
         s = [0] * len(cells)
@@ -221,201 +353,180 @@ def _execute_order(
             if k < len(cells):
                 s[k] += serv
         services.append(s)
-    # planned order of visits per cell
-    visits: dict[Cell, list[tuple[int, int, int]]] = {}
-    for i, (cells, arr, _) in enumerate(routes):
-        for k, c in enumerate(cells):
-            visits.setdefault(c, []).append((arr[k], i, k))
-    prev: dict[tuple[int, int], tuple[int, int] | None] = {}
-    for lst in visits.values():
-        lst.sort()
-        for n, (_, i, k) in enumerate(lst):
-            prev[(i, k)] = None if n == 0 else (lst[n - 1][1], lst[n - 1][2])
-    ptr = [0] * len(agents)
-    arrived_at = [0] * len(agents)
-    done = [len(r[0]) == 1 for r in routes]
-    paths = [[r[0][0]] for r in routes]
-    obs_ptr = [0] * len(obstacles)
-    obs_tracks: list[list[Cell | None]] = [
-        [_cell(o[0]) if o and o[0] is not None else None] for o in obstacles
-    ]
-    planned_soc = metrics.sum_of_costs([a.cost for a in agents])
-    horizon = max([len(a.path) for a in agents] + [len(o) for o in obstacles] + [1])
-    limit = max_steps if max_steps is not None else 4 * horizon + 200
-    delays = waits_for_others = waits_for_obstacles = 0
-    finish = [a.cost if done[i] else -1 for i, a in enumerate(agents)]
-    grid = result.instance.grid
-    side: list[Cell | None] = [None] * len(agents)  # where an AGV stands aside, off its route
-    side_steps = 0
-    t = 0
-    stalled = 0
-    def busy() -> bool:
-        return not all(done) or any(side) or any(
-            obs_ptr[j] < len(o) for j, o in enumerate(obstacles)
-        )
+    return services
 
-    while t < limit and busy():
-        pos = [side[i] or routes[i][0][ptr[i]] for i in range(len(agents))]
-        occupied = set(pos) | set(parked)
-        side_cells = {c for c in side if c is not None}
-        mv_blocked: set[Cell] = set()  # AGV cells a manned vehicle waits for
-        mv_ahead: set[Cell] = set()  # the next cells of every vehicle on the map
-        # 1. moving obstacles: advance unless an AGV stands in the next cell
-        now_obs: set[Cell] = set()
-        next_obs: set[Cell] = set()
-        obs_moves: list[tuple[Cell, Cell]] = []
-        obs_now = {_cell(c) for j, o in enumerate(obstacles) if obs_ptr[j] < len(o)
-                   for c in (o[obs_ptr[j]],) if c is not None}
-        for j, o in enumerate(obstacles):
-            if obs_ptr[j] >= len(o):
-                obs_tracks[j].append(None)
-                continue
-            cur = _opt_cell(o[obs_ptr[j]])
-            if obs_ptr[j] + 1 >= len(o):
-                obs_ptr[j] += 1  # leaves the scene after its last cell
-                obs_tracks[j].append(None)
-                if cur is not None:
-                    now_obs.add(cur)
-                continue
-            nxt = _opt_cell(o[obs_ptr[j] + 1])
-            if cur is not None:
-                now_obs.add(cur)
-            if cur is not None:
-                mv_ahead.update(
-                    _cell(c) for c in o[obs_ptr[j] : obs_ptr[j] + 4] if c is not None
-                )
-            if nxt is not None and nxt != cur and (
-                nxt in occupied or nxt in obs_now or nxt in next_obs
-            ):
-                if nxt in occupied:
-                    mv_blocked.add(nxt)
-                if cur is not None:  # waits; an absent one appears later instead
-                    next_obs.add(cur)
-                obs_tracks[j].append(cur)
-                continue
-            obs_ptr[j] += 1
-            if nxt is not None:
-                next_obs.add(nxt)
-                if cur is not None and nxt != cur:
-                    obs_moves.append((cur, nxt))
-            obs_tracks[j].append(nxt)
-        # 2. AGV candidates
+
+class _OrderRun:
+    """State of one planned-order execution (``local="order"``, see the module docstring)."""
+
+    def __init__(self, result: FleetResult, cfg: ExecutionConfig, seed: int,
+                 obstacles: Sequence[Sequence[Cell | None]]) -> None:
+        self.cfg = cfg
+        self.rng = np.random.default_rng(seed)
+        self.grid = result.instance.grid
+        self.fleet = _Fleet.of(result)
+        self.vehicles = MannedVehicles(obstacles)
+        agents = self.fleet.agents
+        self.routes = [_route(a.path) for a in agents]
+        self.services = _service_times(agents, self.routes)
+        self.prev = _visit_order(self.routes)
+        n = len(agents)
+        self.ptr = [0] * n
+        self.arrived_at = [0] * n
+        self.done = [len(r[0]) == 1 for r in self.routes]
+        self.fleet.paths = [[r[0][0]] for r in self.routes]
+        self.fleet.finish = [a.cost if self.done[i] else -1 for i, a in enumerate(agents)]
+        self.side: list[Cell | None] = [None] * n  # where an AGV stands aside, off its route
+        self.counts = Counter({"delays": 0, "others": 0, "obstacles": 0, "side_steps": 0})
+
+    def busy(self) -> bool:
+        return not all(self.done) or any(self.side) or self.vehicles.busy()
+
+    def position(self, i: int) -> Cell:
+        return self.side[i] or self.routes[i][0][self.ptr[i]]
+
+    def candidates(self, t: int, pos: list[Cell], veh: VehicleStep,
+                   ) -> tuple[dict[int, Cell], dict[int, int]]:
+        """The moves the AGVs want (rule 1 and the vehicles' cells), and whom each follows."""
         want: dict[int, Cell] = {}
         dep_on: dict[int, int] = {}
-        for i, (cells, _, dep) in enumerate(routes):
-            if done[i] or side[i] is not None:
+        side_cells = {c for c in self.side if c is not None}
+        for i, (cells, _, dep) in enumerate(self.routes):
+            if self.done[i] or self.side[i] is not None:
                 continue
-            k = ptr[i]
-            if t < dep[k] or t < arrived_at[i] + services[i][k]:
+            k = self.ptr[i]
+            if t < dep[k] or t < self.arrived_at[i] + self.services[i][k]:
                 continue
             target = cells[k + 1]
-            p = prev[(i, k + 1)]
+            p = self.prev[(i, k + 1)]
             if p is not None and p[0] != i:
                 b, j = p
-                if ptr[b] < j:
-                    waits_for_others += 1
+                if self.ptr[b] < j:
+                    self.counts["others"] += 1
                     continue
-                if ptr[b] == j:  # b is in the target cell now: follow it, if allowed
-                    if margin > 0 or j == len(routes[b][0]) - 1:
-                        waits_for_others += 1
+                if self.ptr[b] == j:  # b is in the target cell now: follow it, if allowed
+                    if self.cfg.margin > 0 or j == len(self.routes[b][0]) - 1:
+                        self.counts["others"] += 1
                         continue
                     dep_on[i] = b
-            if target in now_obs or target in next_obs or any(
-                crosses(pos[i], target, u, v) for u, v in obs_moves
+            if target in veh.now or target in veh.next or any(
+                crosses(pos[i], target, u, v) for u, v in veh.moves
             ):
-                waits_for_obstacles += 1
+                self.counts["obstacles"] += 1
                 continue
-            if target in parked or target in side_cells:
-                waits_for_others += 1
+            if target in self.fleet.parked or target in side_cells:
+                self.counts["others"] += 1
                 continue
-            if delay_prob > 0 and rng.random() < delay_prob:
-                delays += 1
+            if self.cfg.delay_prob > 0 and self.rng.random() < self.cfg.delay_prob:
+                self.counts["delays"] += 1
                 continue
             want[i] = target
-        # 3. resolve: an AGV following another needs that one to move too; no crossings
-        moving = set(want)
-        changed = True
-        while changed:
-            changed = False
-            for i in sorted(moving):
-                lead = dep_on.get(i)
-                if lead is not None and lead not in moving:
-                    moving.discard(i)
-                    changed = True
-            granted: list[int] = []
-            for i in sorted(moving):
-                bad = any(
-                    crosses(pos[i], want[i], pos[j], want[j])
-                    or (want[j] == pos[i] and want[i] == pos[j])
-                    for j in granted
-                )
-                if bad:
-                    moving.discard(i)
-                    changed = True
-                    break
-                granted.append(i)
-        # 4. step aside for a manned vehicle that waits for this AGV, and come back after
-        after = {i: (want[i] if i in moving else pos[i]) for i in range(len(agents))}
-        taken = set(after.values()) | set(parked)
-        danger = now_obs | next_obs | mv_ahead
-        moves = [(pos[i], want[i]) for i in moving] + obs_moves
+        return want, dep_on
 
+    def asides(self, pos: list[Cell], moving: set[int], want: dict[int, Cell],
+               veh: VehicleStep) -> dict[int, Cell]:
+        """Rule 3: step aside for a manned vehicle that waits for this AGV, come back after."""
+        after = {i: (want[i] if i in moving else pos[i]) for i in range(len(pos))}
+        taken = set(after.values()) | set(self.fleet.parked)
+        danger = veh.now | veh.next | veh.ahead
+        moves = [(pos[i], want[i]) for i in moving] + veh.moves
         aside: dict[int, Cell] = {}
-        for i in range(len(agents)):
+        for i in range(len(pos)):
             if i in moving:
                 continue
-            if pos[i] in mv_blocked:
-                for x, y, _ in grid.neighbors(*pos[i]):
+            home = self.routes[i][0][self.ptr[i]]
+            if pos[i] in veh.blocked:
+                for x, y, _ in self.grid.neighbors(*pos[i]):
                     if _safe(pos[i], (x, y), taken, danger, moves):
                         aside[i] = (x, y)
                         break
-            elif side[i] is not None and _safe(pos[i], routes[i][0][ptr[i]], taken, danger, moves):
-                aside[i] = routes[i][0][ptr[i]]
+            elif self.side[i] is not None and _safe(pos[i], home, taken, danger, moves):
+                aside[i] = home
             if i in aside:
                 taken.discard(pos[i])
                 taken.add(aside[i])
                 moves.append((pos[i], aside[i]))
-        # 5. apply
+        return aside
+
+    def apply(self, t: int, moving: set[int], aside: dict[int, Cell]) -> None:
         for i in moving:
-            ptr[i] += 1
-            arrived_at[i] = t + 1
-            if ptr[i] == len(routes[i][0]) - 1:
-                done[i] = True
-                finish[i] = t + 1
+            self.ptr[i] += 1
+            self.arrived_at[i] = t + 1
+            if self.ptr[i] == len(self.routes[i][0]) - 1:
+                self.done[i] = True
+                self.fleet.finish[i] = t + 1
         for i, c in aside.items():
-            back = c == routes[i][0][ptr[i]]
-            side[i] = None if back else c
-            side_steps += not back
-        for i in range(len(agents)):
-            paths[i].append(side[i] or routes[i][0][ptr[i]])
+            back = c == self.routes[i][0][self.ptr[i]]
+            self.side[i] = None if back else c
+            self.counts["side_steps"] += not back
+        for i in range(len(self.fleet.agents)):
+            self.fleet.paths[i].append(self.position(i))
+
+
+def _resolve(want: dict[int, Cell], dep_on: dict[int, int], pos: list[Cell]) -> set[int]:
+    """Rule 2: an AGV following another needs that one to move too; no swaps, no crossings."""
+    moving = set(want)
+    changed = True
+    while changed:
+        changed = False
+        for i in sorted(moving):
+            lead = dep_on.get(i)
+            if lead is not None and lead not in moving:
+                moving.discard(i)
+                changed = True
+        granted: list[int] = []
+        for i in sorted(moving):
+            bad = any(
+                crosses(pos[i], want[i], pos[j], want[j])
+                or (want[j] == pos[i] and want[i] == pos[j])
+                for j in granted
+            )
+            if bad:
+                moving.discard(i)
+                changed = True
+                break
+            granted.append(i)
+    return moving
+
+
+def _execute_order(
+    result: FleetResult,
+    cfg: ExecutionConfig,
+    *,
+    seed: int,
+    obstacles: Sequence[Sequence[Cell | None]],
+) -> Execution:
+    """The planned-order executor (``local="order"``, see the module docstring)."""
+    run = _OrderRun(result, cfg, seed, obstacles)
+    fleet = run.fleet
+    horizon = fleet.horizon(obstacles)
+    limit = fleet.step_limit(cfg.max_steps, obstacles)
+    t = stalled = 0
+    while t < limit and run.busy():
+        pos = [run.position(i) for i in range(len(fleet.agents))]
+        veh = run.vehicles.step(set(pos) | set(fleet.parked))
+        want, dep_on = run.candidates(t, pos, veh)
+        moving = _resolve(want, dep_on, pos)
+        aside = run.asides(pos, moving, want, veh)
+        run.apply(t, moving, aside)
         stalled = 0 if moving or want or aside else stalled + 1
         t += 1
         if stalled > horizon + 50:
             break
-    exec_soc = metrics.sum_of_costs([f for f in finish if f >= 0])
-    all_tracks: list[Sequence[Cell | None]] = [*paths, *obs_tracks]
-    all_tracks += [[c] * len(paths[0]) if paths else [c] for c in parked]
-    m = {
-        "completed": int(sum(done)),
-        "n_agents": len(agents),
-        "collisions": count_collisions(all_tracks),
-        "steps": t,
-        "makespan": metrics.makespan(finish),
-        "sum_of_costs": exec_soc,
-        "planned_makespan": metrics.makespan([a.cost for a in agents]),
-        "planned_sum_of_costs": planned_soc,
-        "delay_cost": exec_soc - planned_soc if all(done) else None,
-        "injected_delays": delays,
-        "waits_for_other_agvs": waits_for_others,
-        "waits_for_obstacles": waits_for_obstacles,
-        "side_steps": side_steps,
-        "delay_prob": delay_prob,
-        "deadlock": not all(done),
-        "status": _outcome(all(done), t >= limit).value,
+    m = fleet.outcome(t, run.vehicles)
+    m.update({
+        "injected_delays": run.counts["delays"],
+        "waits_for_other_agvs": run.counts["others"],
+        "waits_for_obstacles": run.counts["obstacles"],
+        "side_steps": run.counts["side_steps"],
+        "delay_prob": cfg.delay_prob,
+        "deadlock": not all(run.done),
+        "status": _outcome(all(run.done), t >= limit).value,
         "local": "order",
-        "unfinished": [agents[i].spec.id for i in range(len(agents)) if not done[i]],
-    }
-    return Execution(paths, obs_tracks, m)
+        "unfinished": [fleet.agents[i].spec.id for i in range(len(fleet.agents))
+                       if not run.done[i]],
+    })
+    return Execution(fleet.paths, run.vehicles.tracks, m)
 
 
 # ===================================================================================== window
@@ -433,47 +544,6 @@ def _legs(a) -> tuple[list[list[Cell]], list[int]]:
         services.append(s)
         begin = arr + s
     return legs, services
-
-
-def _move_vehicles(obstacles, ptr, occupied: set[Cell], tracks, blocked_by: dict):
-    """Advance the manned vehicles one step (they wait while their next cell is occupied).
-
-    Returns their cells now, their cells next step and their moves; ``blocked_by`` receives
-    ``occupied cell -> vehicle cell`` for every vehicle waiting in front of an AGV.
-    """
-    now: set[Cell] = set()
-    nxt_cells: set[Cell] = set()
-    moves: list[tuple[Cell, Cell]] = []
-    cur_all = {_cell(c) for j, o in enumerate(obstacles) if ptr[j] < len(o)
-               for c in (o[ptr[j]],) if c is not None}
-    for j, o in enumerate(obstacles):
-        if ptr[j] >= len(o):
-            tracks[j].append(None)
-            continue
-        cur = _opt_cell(o[ptr[j]])
-        if cur is not None:
-            now.add(cur)
-        if ptr[j] + 1 >= len(o):
-            ptr[j] += 1  # leaves the scene after its last cell
-            tracks[j].append(None)
-            continue
-        nxt = _opt_cell(o[ptr[j] + 1])
-        if nxt is not None and nxt != cur and (
-            nxt in occupied or nxt in cur_all or nxt in nxt_cells
-        ):
-            if nxt in occupied and cur is not None:
-                blocked_by[nxt] = cur
-            if cur is not None:  # waits; an absent one appears later instead
-                nxt_cells.add(cur)
-            tracks[j].append(cur)
-            continue
-        ptr[j] += 1
-        if nxt is not None:
-            nxt_cells.add(nxt)
-            if cur is not None and nxt != cur:
-                moves.append((cur, nxt))
-        tracks[j].append(nxt)
-    return now, nxt_cells, moves
 
 
 def _make_replanner(grid, goal_of, planner: str, rng):
@@ -537,6 +607,218 @@ def _yield_route(grid, start: Cell, keep_clear: set[Cell], others: set[Cell], go
     return out + [found] * (2 * radius) + list(back[1:])
 
 
+class _WindowRun:
+    """State of one scroll-window execution (``local="window"``, see :func:`_execute_window`)."""
+
+    def __init__(self, result: FleetResult, cfg: ExecutionConfig, seed: int,
+                 obstacles: Sequence[Sequence[Cell | None]]) -> None:
+        self.cfg = cfg
+        self.rng = np.random.default_rng(seed)
+        self.grid = result.instance.grid
+        self.fleet = fleet = _Fleet.of(result)
+        self.vehicles = MannedVehicles(obstacles)
+        agents = fleet.agents
+        n = self.n = len(agents)
+        self.keys = [f"agv:{a.spec.id}" for a in agents]
+        self.index_of = {k: i for i, k in enumerate(self.keys)}
+        split = [_legs(a) for a in agents]
+        self.legs = [lg for lg, _ in split]
+        self.services = [sv for _, sv in split]
+        self.leg = [0] * n
+        self.due = [a.arrivals or [len(a.path) - 1] for a in agents]  # planned leg arrivals
+        self.route = [list(self.legs[i][0]) for i in range(n)]
+        self.pos = [self.route[i][0] for i in range(n)]
+        self.hold = [0] * n
+        fleet.finish = [-1] * n
+        self.arrivals: list[list[int]] = [[] for _ in range(n)]
+        self.windows = [
+            ScrollWindow(self.grid, self.leg_goal(i), cfg.window, rng=self.rng,
+                         replan=_make_replanner(self.grid, lambda i=i: self.leg_goal(i),
+                                                cfg.replan, self.rng))
+            for i in range(n)]
+        # before t = 0 every AGV stood at its start: prime the windows (velocity 0 is known)
+        start_view = dict(zip(self.keys, self.pos, strict=True))
+        start_view.update({f"parked:{k}": c for k, c in enumerate(fleet.parked)})
+        for i, w in enumerate(self.windows):
+            w.sense(-1, self.pos[i], {k: c for k, c in start_view.items() if k != self.keys[i]})
+        for i in range(n):
+            if self.arrived(i) and self.leg[i] == len(self.legs[i]) - 1:
+                fleet.finish[i] = 0
+        fleet.paths = [[self.pos[i]] for i in range(n)]
+        self.events: list[dict[str, Any]] = []
+        self.counts = Counter({"delays": 0, "safety_waits": 0, "vehicle_asides": 0,
+                               "yields": 0})
+        self.waiting: dict[Cell, Cell] = {}  # last step's vehicles waiting in front of AGVs
+        self.asks: dict[int, list[tuple[int, set[Cell]]]] = {}
+        self.met: dict[tuple[int, int], list[int]] = {}  # (AGV, parked AGV met) -> times
+        self.stuck = [0] * n  # consecutive steps an AGV's window decided to stay
+
+    def leg_goal(self, i: int) -> Cell:
+        return self.legs[i][self.leg[i]][-1]
+
+    def arrived(self, i: int) -> bool:
+        return self.pos[i] == self.leg_goal(i) and all(c == self.pos[i] for c in self.route[i])
+
+    def busy(self) -> bool:
+        return (any(self.fleet.finish[i] < 0 or self.hold[i] > 0 for i in range(self.n))
+                or self.vehicles.busy())
+
+    def event(self, t: int, kind: str, i: int, detail: dict[str, Any]) -> None:
+        self.events.append({"t": t, "kind": kind, "agv": self.fleet.agents[i].spec.id,
+                            "detail": detail})
+
+    def step(self, t: int) -> bool:
+        """One step of every AGV and vehicle; whether anything progressed."""
+        fleet, pos = self.fleet, self.pos
+        occupied = set(pos) | set(fleet.parked)
+        veh_waiting = self.waiting
+        veh_now = self.vehicles.cells()
+        veh = self.vehicles.step(occupied)
+        self.waiting = veh.waiting
+        view: dict[str, Cell | None] = dict(zip(self.keys, pos, strict=True))
+        view.update({f"parked:{k}": c for k, c in enumerate(fleet.parked)})
+        view.update({f"mv:{j}": c for j, c in enumerate(veh_now)})
+        # every AGV's window decides, in the fixed priority order
+        requests, self.asks = self.asks, {}
+        want = list(pos)
+        new_route = [list(r) for r in self.route]
+        planned_wait = [False] * self.n
+        progress = False
+        veh_cells = {c for c in veh_now if c is not None}
+        for i in range(self.n):
+            decided = self.decide(t, i, view, veh_waiting, occupied | veh.next | veh_cells,
+                                  requests)
+            if decided is None:
+                progress = True
+                continue
+            want[i], new_route[i], planned_wait[i] = decided
+        # the safety check: commit the moves so that none can collide
+        committed = _safety_commit(pos, want, set(fleet.parked) | veh.next, veh.moves,
+                                   veh_cells, self.cfg.margin)
+        for i in range(self.n):
+            if not committed[i]:
+                self.counts["safety_waits"] += 1
+                self.event(t, "wait", i, {"reason": "safety check",
+                                          "move": [list(pos[i]), list(want[i])]})
+                new_route[i] = [pos[i]] + new_route[i]
+                want[i] = pos[i]
+        progress = self.apply(t, want, new_route, planned_wait) or progress
+        return progress or bool(veh.moves)
+
+    def decide(self, t: int, i: int, view: dict[str, Cell | None],
+               veh_waiting: dict[Cell, Cell], taken: set[Cell],
+               requests: dict[int, list[tuple[int, set[Cell]]]],
+               ) -> tuple[Cell, list[Cell], bool] | None:
+        """AGV ``i``'s move, new route and whether it waits as planned (``None``: held by a
+        service or a delay, route unchanged)."""
+        pos, route, w = self.pos, self.route, self.windows[i]
+        others = {k: c for k, c in view.items() if k != self.keys[i]}
+        if self.hold[i] > 0:  # service at a goal
+            w.sense(t, pos[i], others)
+            return None
+        at_rest = self.fleet.finish[i] >= 0 and pos[i] == self.leg_goal(i)
+        if not at_rest and self.cfg.delay_prob > 0 and self.rng.random() < self.cfg.delay_prob:
+            w.sense(t, pos[i], others)  # stalls for a step (route unchanged)
+            self.counts["delays"] += 1
+            return None
+        w.goal = self.leg_goal(i)
+        # the timetable: a late AGV does not make up a planned wait it is already late for
+        late = t + len(route[i]) - 1 - self.due[i][self.leg[i]]
+        while late > 0 and len(route[i]) > 2 and route[i][1] == route[i][0]:
+            route[i] = route[i][1:]
+            late -= 1
+        dec = w.decide(t, pos[i], route[i], others)
+        nxt = dec.next_cell
+        if nxt != pos[i] and not self.grid.move_legal(pos[i], nxt):  # pragma: no cover
+            raise RuntimeError(f"illegal move {pos[i]} -> {nxt} at t={t} ({dec.label})")
+        for ev in dec.events:
+            self.events.append({**ev, "agv": self.fleet.agents[i].spec.id})
+        r = list(dec.route) if dec.route else [nxt]
+        if r[0] != nxt:
+            r = [nxt] + r
+        if nxt == pos[i] and pos[i] in veh_waiting:
+            # a manned vehicle waits for this AGV: step out of its way (SPEC 7.3 last resort)
+            c = _aside_cell(self.grid, pos[i], veh_waiting[pos[i]], taken, r)
+            if c is not None:
+                nxt, r = c, [c] + r
+                self.counts["vehicle_asides"] += 1
+                self.event(t, "step_aside", i, {"reason": "manned vehicle waiting",
+                                                "vehicle": list(veh_waiting[pos[i]]),
+                                                "to": list(c)})
+        nxt, r = self.maybe_yield(t, i, nxt, r, at_rest, view, requests)
+        self.note_blockers(t, i, nxt, r, dec.events)
+        return nxt, r, dec.label == "continue" and nxt == pos[i] and len(route[i]) > 1
+
+    def maybe_yield(self, t: int, i: int, nxt: Cell, r: list[Cell], at_rest: bool,
+                    view: dict[str, Cell | None],
+                    requests: dict[int, list[tuple[int, set[Cell]]]]) -> tuple[Cell, list[Cell]]:
+        """[R] Clear the route of a blocked AGV of higher priority (or of any AGV, when this
+        one is parked at its goal) that asked for it."""
+        asker, clear = min(requests.get(i, []), default=(None, set()))
+        if asker is None or self.hold[i] != 0 or not (at_rest or asker < i):
+            return nxt, r
+        pos = self.pos
+        y = _yield_route(self.grid, pos[i], clear | set(self.route[asker]) | {pos[asker]},
+                         cast("set[Cell]", set(view.values()) - {pos[i], None}),
+                         self.leg_goal(i), self.cfg.window.radius)
+        if y is None:
+            return nxt, r
+        self.counts["yields"] += 1
+        self.event(t, "step_aside", i, {"reason": "yield", "to": list(y[1]),
+                                        "for": self.fleet.agents[asker].spec.id})
+        return y[1], y[1:]
+
+    def note_blockers(self, t: int, i: int, nxt: Cell, r: list[Cell],
+                      events: list[dict[str, Any]]) -> None:
+        """[R] Ask an AGV to clear the way when the window finds no way past it."""
+        self.stuck[i] = self.stuck[i] + 1 if nxt == self.pos[i] and events else 0
+        blocker = None
+        for ev in events:
+            b = self.index_of.get(ev["detail"].get("obstacle"))
+            if b is None:
+                continue
+            still = ev["detail"].get("class") == "stationary"
+            if still and self.fleet.finish[b] >= 0:  # met an AGV parked at its goal
+                self.met[(i, b)] = [x for x in self.met.get((i, b), []) if x > t - 30] + [t]
+            if (ev["detail"].get("global_replan") == "no path"
+                    or (self.stuck[i] >= 2 and still) or len(self.met.get((i, b), [])) >= 2):
+                blocker = b
+        if blocker is not None:
+            self.asks.setdefault(blocker, []).append((i, set(self.route[i]) | set(r)))
+
+    def apply(self, t: int, want: list[Cell], new_route: list[list[Cell]],
+              planned_wait: list[bool]) -> bool:
+        """Move the AGVs, advance legs and services; whether one moved or waited as planned."""
+        progress = False
+        finish = self.fleet.finish
+        for i in range(self.n):
+            if want[i] != self.pos[i] or planned_wait[i]:
+                progress = True
+            self.pos[i] = want[i]
+            self.route[i] = new_route[i]
+            self.fleet.paths[i].append(self.pos[i])
+            if self.hold[i] > 0:
+                self.hold[i] -= 1
+                if self.hold[i] == 0:
+                    self.leg[i] += 1
+                    self.route[i] = list(self.legs[i][self.leg[i]])
+                continue
+            last = self.leg[i] == len(self.legs[i]) - 1
+            if self.arrived(i):
+                if not last:
+                    self.arrivals[i].append(t + 1)
+                    if self.services[i][self.leg[i]] > 0:
+                        self.hold[i] = self.services[i][self.leg[i]]
+                    else:
+                        self.leg[i] += 1
+                        self.route[i] = list(self.legs[i][self.leg[i]])
+                elif finish[i] < 0:
+                    finish[i] = t + 1
+            elif last and finish[i] >= 0 and self.pos[i] != self.leg_goal(i):
+                finish[i] = -1  # stepped off its parking cell; it returns
+        return progress
+
+
 def _execute_window(
     result: FleetResult,
     cfg: ExecutionConfig,
@@ -567,234 +849,42 @@ def _execute_window(
     * **Deadlock.** The run stops after ``max_steps`` or ``stall_limit`` steps without
       progress; the AGVs not at their goals are reported in ``metrics["unfinished"]``.
     """
-    delay_prob, margin, max_steps = cfg.delay_prob, cfg.margin, cfg.max_steps
-    radius, replan, stall_limit = cfg.window.radius, cfg.replan, cfg.stall_limit
-    rng = np.random.default_rng(seed)
-    grid = result.instance.grid
-    agents = [a for a in result.agents if a.solved]
-    n = len(agents)
-    parked = [_cell(a.spec.start) for a in result.agents
-              if not a.solved and result.failed_on_map]
-    keys = [f"agv:{a.spec.id}" for a in agents]
-    legs, services = zip(*[_legs(a) for a in agents], strict=True) if agents else ((), ())
-    leg = [0] * n
-    due = [a.arrivals or [len(a.path) - 1] for a in agents]  # planned arrival of each leg
-    route = [list(legs[i][0]) for i in range(n)]
-    pos = [route[i][0] for i in range(n)]
-    hold = [0] * n
-    finish = [-1] * n
-    arrivals: list[list[int]] = [[] for _ in range(n)]
-
-    def leg_goal(i: int) -> Cell:
-        return legs[i][leg[i]][-1]
-
-    windows = []
-    for i in range(n):
-        w = ScrollWindow(grid, leg_goal(i), cfg.window, rng=rng,
-                         replan=_make_replanner(grid, lambda i=i: leg_goal(i), replan, rng))
-        windows.append(w)
-    # before t = 0 every AGV stood at its start: prime the windows (velocity 0 is known)
-    start_view = {k: c for k, c in zip(keys, pos, strict=True)}
-    start_view.update({f"parked:{k}": c for k, c in enumerate(parked)})
-    for i, w in enumerate(windows):
-        w.sense(-1, pos[i], {k: c for k, c in start_view.items() if k != keys[i]})
-
-    def arrived(i: int) -> bool:
-        return pos[i] == leg_goal(i) and all(c == pos[i] for c in route[i])
-
-    for i in range(n):
-        if arrived(i) and leg[i] == len(legs[i]) - 1:
-            finish[i] = 0
-    obs_ptr = [0] * len(obstacles)
-    obs_tracks: list[list[Cell | None]] = [
-        [_cell(o[0]) if o and o[0] is not None else None] for o in obstacles
-    ]
-    paths = [[pos[i]] for i in range(n)]
-    horizon = max([len(a.path) for a in agents] + [len(o) for o in obstacles] + [1])
-    limit = max_steps if max_steps is not None else 4 * horizon + 200
-    stall_max = stall_limit if stall_limit is not None else 4 * radius + 2 * horizon // 3 + 20
-    events: list[dict[str, Any]] = []
-    delays = safety_waits = vehicle_asides = 0
-    blocked_by: dict[Cell, Cell] = {}
-    asks: dict[int, list[tuple[int, set[Cell]]]] = {}
-    index_of = {k: i for i, k in enumerate(keys)}
-    yields = 0
-    met: dict[tuple[int, int], list[int]] = {}  # (AGV, parked AGV met on its route) -> times
-    stuck = [0] * n  # consecutive steps an AGV's window decided to stay
-    stalled = 0
-    t = 0
-
-    def busy() -> bool:
-        return (any(finish[i] < 0 or hold[i] > 0 for i in range(n))
-                or any(obs_ptr[j] < len(o) for j, o in enumerate(obstacles)))
-
-    while t < limit and busy():
-        # 1. manned vehicles (they see the AGVs' cells now and wait for them)
-        occupied = set(pos) | set(parked)
-        veh_blocked, blocked_by = blocked_by, {}
-        veh_now_list = [None if obs_ptr[j] >= len(o) else _opt_cell(o[obs_ptr[j]])
-                        for j, o in enumerate(obstacles)]
-        _, veh_next, veh_moves = _move_vehicles(obstacles, obs_ptr, occupied, obs_tracks,
-                                                blocked_by)
-        view: dict[str, Cell | None] = dict(zip(keys, pos, strict=True))
-        view.update({f"parked:{k}": c for k, c in enumerate(parked)})
-        view.update({f"mv:{j}": c for j, c in enumerate(veh_now_list)})
-        # 2. every AGV's window decides, in the fixed priority order
-        want: list[Cell] = list(pos)
-        requests, asks = asks, {}
-        new_route: list[list[Cell]] = [list(r) for r in route]
-        planned_wait = [False] * n
-        progress = False
-        for i in range(n):
-            w = windows[i]
-            others = {k: c for k, c in view.items() if k != keys[i]}
-            if hold[i] > 0:  # service at a goal
-                w.sense(t, pos[i], others)
-                progress = True
-                continue
-            at_rest = finish[i] >= 0 and pos[i] == leg_goal(i)
-            if not at_rest and delay_prob > 0 and rng.random() < delay_prob:
-                w.sense(t, pos[i], others)  # stalls for a step (route unchanged)
-                delays += 1
-                progress = True
-                continue
-            w.goal = leg_goal(i)
-            # the timetable: a late AGV does not make up a planned wait it is already late for
-            late = t + len(route[i]) - 1 - due[i][leg[i]]
-            while late > 0 and len(route[i]) > 2 and route[i][1] == route[i][0]:
-                route[i] = route[i][1:]
-                late -= 1
-            dec = w.decide(t, pos[i], route[i], others)
-            nxt = dec.next_cell
-            if nxt != pos[i] and not grid.move_legal(pos[i], nxt):  # pragma: no cover
-                raise RuntimeError(f"illegal move {pos[i]} -> {nxt} at t={t} ({dec.label})")
-            for ev in dec.events:
-                events.append({**ev, "agv": agents[i].spec.id})
-            r = list(dec.route) if dec.route else [nxt]
-            if r[0] != nxt:
-                r = [nxt] + r
-            if nxt == pos[i] and pos[i] in veh_blocked:
-                # a manned vehicle waits for this AGV: step out of its way (SPEC 7.3 last resort)
-                taken = occupied | veh_next | {c for c in veh_now_list if c is not None}
-                c = _aside_cell(grid, pos[i], veh_blocked[pos[i]], taken, r)
-                if c is not None:
-                    nxt, r = c, [c] + r
-                    vehicle_asides += 1
-                    events.append({"t": t, "kind": "step_aside", "agv": agents[i].spec.id,
-                                   "detail": {"reason": "manned vehicle waiting",
-                                              "vehicle": list(veh_blocked[pos[i]]),
-                                              "to": list(c)}})
-            asker, clear = min(requests.get(i, []), default=(None, set()))
-            if asker is not None and hold[i] == 0 and (at_rest or asker < i):
-                # [R] yield: a blocked AGV of higher priority (or any, if this one is parked
-                # at its goal) asked it to clear its route (its re-plan found no way past)
-                y = _yield_route(grid, pos[i], clear | set(route[asker]) | {pos[asker]},
-                                 cast("set[Cell]", set(view.values()) - {pos[i], None}),
-                                 leg_goal(i), radius)
-                if y is not None:
-                    nxt, r = y[1], y[1:]
-                    yields += 1
-                    events.append({"t": t, "kind": "step_aside", "agv": agents[i].spec.id,
-                                   "detail": {"reason": "yield",
-                                              "to": list(y[1]),
-                                              "for": agents[asker].spec.id}})
-            want[i] = nxt
-            new_route[i] = r
-            stuck[i] = stuck[i] + 1 if nxt == pos[i] and dec.events else 0
-            blocker = None
-            for ev in dec.events:
-                b = index_of.get(ev["detail"].get("obstacle"))
-                if b is None:
-                    continue
-                still = ev["detail"].get("class") == "stationary"
-                if still and finish[b] >= 0:  # met an AGV parked at its goal on the route
-                    met[(i, b)] = [x for x in met.get((i, b), []) if x > t - 30] + [t]
-                if (ev["detail"].get("global_replan") == "no path" or (stuck[i] >= 2 and still)
-                        or len(met.get((i, b), [])) >= 2):
-                    blocker = b
-            if blocker is not None:
-                asks.setdefault(blocker, []).append((i, set(route[i]) | set(r)))
-            planned_wait[i] = dec.label == "continue" and nxt == pos[i] and len(route[i]) > 1
-        # 3. the safety check: commit the moves so that none can collide
-        veh_cells = {c for c in veh_now_list if c is not None}
-        committed = _safety_commit(pos, want, set(parked) | veh_next, veh_moves, veh_cells,
-                                   margin)
-        for i in range(n):
-            if not committed[i]:
-                safety_waits += 1
-                events.append({"t": t, "kind": "wait", "agv": agents[i].spec.id,
-                               "detail": {"reason": "safety check",
-                                          "move": [list(pos[i]), list(want[i])]}})
-                new_route[i] = [pos[i]] + new_route[i]
-                want[i] = pos[i]
-        # 4. apply
-        for i in range(n):
-            if want[i] != pos[i] or planned_wait[i]:
-                progress = True
-            pos[i] = want[i]
-            route[i] = new_route[i]
-            paths[i].append(pos[i])
-            if hold[i] > 0:
-                hold[i] -= 1
-                if hold[i] == 0:
-                    leg[i] += 1
-                    route[i] = list(legs[i][leg[i]])
-                continue
-            last = leg[i] == len(legs[i]) - 1
-            if arrived(i):
-                if not last:
-                    arrivals[i].append(t + 1)
-                    if services[i][leg[i]] > 0:
-                        hold[i] = services[i][leg[i]]
-                    else:
-                        leg[i] += 1
-                        route[i] = list(legs[i][leg[i]])
-                elif finish[i] < 0:
-                    finish[i] = t + 1
-            elif last and finish[i] >= 0 and pos[i] != leg_goal(i):
-                finish[i] = -1  # stepped off its parking cell; it returns
-        if veh_moves:
-            progress = True
-        stalled = 0 if progress else stalled + 1
+    run = _WindowRun(result, cfg, seed, obstacles)
+    fleet = run.fleet
+    horizon = fleet.horizon(obstacles)
+    limit = fleet.step_limit(cfg.max_steps, obstacles)
+    stall_max = (cfg.stall_limit if cfg.stall_limit is not None
+                 else 4 * cfg.window.radius + 2 * horizon // 3 + 20)
+    t = stalled = 0
+    while t < limit and run.busy():
+        stalled = 0 if run.step(t) else stalled + 1
         t += 1
         if stalled > stall_max:
             break
-    for i in range(n):
-        if len(paths[i]) < t + 1:  # pragma: no cover - every AGV appends once per step
-            paths[i] += [pos[i]] * (t + 1 - len(paths[i]))
-    done = [finish[i] >= 0 for i in range(n)]
-    planned_soc = metrics.sum_of_costs([a.cost for a in agents])
-    exec_soc = metrics.sum_of_costs([f for f in finish if f >= 0])
-    all_tracks: list[Sequence[Cell | None]] = [*paths, *obs_tracks]
-    all_tracks += [[c] * len(paths[0]) if paths else [c] for c in parked]
-    counts = {k: sum(1 for e in events if e["kind"] == k) for k in EVENT_KINDS}
-    planned_ms = metrics.makespan([a.cost for a in agents])
-    m = {
-        "completed": int(sum(done)),
-        "n_agents": n,
-        "collisions": count_collisions(all_tracks),
-        "steps": t,
-        "makespan": metrics.makespan(finish),
-        "sum_of_costs": exec_soc,
-        "planned_makespan": planned_ms,
-        "planned_sum_of_costs": planned_soc,
-        "delay_cost": exec_soc - planned_soc if all(done) else None,
-        "makespan_delay": metrics.makespan(finish) - planned_ms if all(done) else None,
-        "injected_delays": delays,
-        "events": counts,
-        "safety_waits": safety_waits,
-        "vehicle_step_asides": vehicle_asides,
-        "yields": yields,
-        "delay_prob": delay_prob,
+    for p in fleet.paths:
+        if len(p) < t + 1:  # pragma: no cover - every AGV appends once per step
+            p += [p[-1]] * (t + 1 - len(p))
+    done = [f >= 0 for f in fleet.finish]
+    planned_ms = metrics.makespan([a.cost for a in fleet.agents])
+    m = fleet.outcome(t, run.vehicles)
+    m.update({
+        "makespan_delay": metrics.makespan(fleet.finish) - planned_ms if all(done) else None,
+        "injected_delays": run.counts["delays"],
+        "events": {k: sum(1 for e in run.events if e["kind"] == k) for k in EVENT_KINDS},
+        "safety_waits": run.counts["safety_waits"],
+        "vehicle_step_asides": run.counts["vehicle_asides"],
+        "yields": run.counts["yields"],
+        "delay_prob": cfg.delay_prob,
         "deadlock": not all(done),
         "status": _outcome(all(done), t >= limit).value,
-        "unfinished": [agents[i].spec.id for i in range(n) if not done[i]],
+        "unfinished": fleet.unfinished(),
         "local": "window",
         "executed_moves": sum(sum(1 for a, b in zip(p, p[1:], strict=False) if a != b)
-                              for p in paths),
-        "planned_moves": sum(a.moves for a in agents),
-    }
-    return Execution(paths, obs_tracks, m, events, [arrivals[i] + [finish[i]] for i in range(n)])
+                              for p in fleet.paths),
+        "planned_moves": sum(a.moves for a in fleet.agents),
+    })
+    return Execution(fleet.paths, run.vehicles.tracks, m, run.events,
+                     [run.arrivals[i] + [fleet.finish[i]] for i in range(run.n)])
 
 
 def _safety_commit(pos: list[Cell], want: list[Cell], fixed: set[Cell],
