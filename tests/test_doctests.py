@@ -13,6 +13,7 @@ import pytest
 MODULES = (
     "agvplan",
     "agvplan.api",
+    "agvplan.catalog",
     "agvplan.metrics",
     "agvplan.options",
     "agvplan.result",

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
-from agvplan.api import describe_records, option_records
+from agvplan.catalog import describe_records, option_records
 from agvplan.dynamic import Obstacle, simulate
 from agvplan.dynamic.config import WindowConfig, window_config
 from agvplan.dynamic.scenario import parse_scenario

@@ -4,20 +4,17 @@ from __future__ import annotations
 
 from importlib import resources
 from pathlib import Path
-from typing import Any, Literal, get_args, get_origin
-
-from pydantic import BaseModel
+from typing import Any
 
 from agvplan.errors import InputError
 from agvplan.grid import GridMap
 from agvplan.io.maps import load_map
-from agvplan.options import describe_options
 from agvplan.planners.base import algorithms, make_planner
 from agvplan.result import PlanResult
 
 __all__ = [
-    "algorithms", "builtin_map", "builtin_maps", "describe_records", "load_map", "option_records",
-    "plan", "resolve_map", "PAPER_START", "PAPER_GOAL",
+    "algorithms", "builtin_map", "builtin_maps", "load_map", "plan", "resolve_map",
+    "PAPER_START", "PAPER_GOAL",
 ]
 
 #: The paper's start and goal in paper coordinates (SPEC 3): cells 21 and 399 on a 20x20 map.
@@ -111,43 +108,3 @@ def plan(
     return make_planner(algorithm, **params).plan(grid, start, goal, seed=seed,
                                                   time_limit=time_limit, yardstick=yardstick)
 
-
-def option_records() -> dict[str, type[BaseModel]]:
-    """The typed option records by section name (``window``, ``pso``, ``execution``, ...).
-
-    Each is taken by the API, by the YAML section of that name and by ``--set SECTION.NAME=VALUE``.
-
-    >>> sorted(option_records())[:2]
-    ['execution', 'pso']
-    """
-    from agvplan.dynamic.config import WindowConfig
-    from agvplan.fleet.execute import ExecutionConfig
-    from agvplan.planners.pso import PSOParams
-
-    return {"window": WindowConfig, "pso": PSOParams, "execution": ExecutionConfig}
-
-
-def describe_records() -> list[dict[str, Any]]:
-    """Every option record as ``{"name", "kind": "options", "description", "params"}``.
-
-    A field that is itself a record (``window.pso``) names its section as its default.
-
-    >>> rows = {r["name"]: r for r in describe_records()}
-    >>> [p["default"] for p in rows["window"]["params"] if p["name"] == "radius"]
-    [3]
-    """
-    sections = {model: name for name, model in option_records().items()}
-    out = []
-    for name, model in option_records().items():
-        params = describe_options(model)
-        for p in params:
-            ann = model.model_fields[p["name"]].annotation
-            if get_origin(ann) is Literal:
-                p["type"] = "|".join(str(a) for a in get_args(ann))
-            default = p["default"]
-            if isinstance(default, BaseModel):
-                p["default"] = f"section {sections.get(type(default), p['name'])}.*"
-        doc = (model.__doc__ or "").strip().splitlines()
-        out.append({"name": name, "kind": "options", "description": doc[0] if doc else "",
-                    "params": params})
-    return out

@@ -19,7 +19,7 @@ import click
 import typer
 from typer.core import TyperCommand
 
-from agvplan.api import algorithms, builtin_maps, describe_records, load_map
+from agvplan.api import algorithms, builtin_maps, load_map
 from agvplan.api import resolve_map as api_resolve_map
 from agvplan.errors import InputError
 from agvplan.grid import GridMap
@@ -548,6 +548,8 @@ def algos_command(
 ) -> None:
     """List the registered planners and the option records (window, pso, execution, ...)
     with their parameters, defaults and help."""
+    from agvplan.catalog import describe_records
+
     infos = algorithms()
     records = describe_records()
     if as_json:

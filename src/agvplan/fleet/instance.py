@@ -179,7 +179,7 @@ def load_fleet_yaml(path: str | Path, *, connectivity: int | None = None) -> Fle
 
 def dump_fleet_yaml(instance: FleetInstance, path: str | Path, map_ref: str) -> None:
     """Write ``instance`` as a fleet YAML whose ``map`` entry is ``map_ref`` (atomic)."""
-    from agvplan.fleet.schedule import atomic_write_text
+    from agvplan.io.atomic import atomic_write_text
 
     data = {
         "map": map_ref,
