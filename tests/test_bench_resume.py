@@ -64,3 +64,16 @@ def test_version_bump_invalidates_stored_rows(tmp_path, monkeypatch, capsys):
     assert code == 2 and "--mix-versions" in err and err.count("\n") == 1
     out = export_results(tmp_path / "out", mix_versions=True)
     assert len(out.read_text().splitlines()) == 1 + 5
+
+
+def test_protocol_entry_is_the_protocol():
+    from agvplan.experiments.protocol import PROTOCOL
+
+    explicit = {"name": "iaca-adpa", "params": {k: PROTOCOL[k] for k in
+                                                ("ants", "iterations", "Q", "theta")}}
+    by_name = {"name": "iaca-adpa", "protocol": True}
+    base = {"name": "p", "maps": ["builtin:classic"], "pairs": [{"paper": True}], "seeds": 1}
+    a = expand_spec({**base, "algorithms": [explicit]}, Path.cwd()).runs
+    b = expand_spec({**base, "algorithms": [by_name]}, Path.cwd()).runs
+    assert [r.key for r in a] == [r.key for r in b]
+    assert b[0].params["ants"] == 100 and b[0].params["iterations"] == 150  # SPEC 3

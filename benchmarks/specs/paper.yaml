@@ -14,19 +14,21 @@ connectivity: 8
 corner_cutting: false
 pairs:
   - paper: true
+# protocol: true takes the SPEC 3 values (ants, iterations, Q, Theta) from
+# agvplan.experiments.protocol.PROTOCOL, the one place the protocol is written.
 algorithms:
   - name: astar
   - name: taca                 # plain grid Ant System, fixed alpha, beta, zeta (SPEC 4)
-    params: {ants: 100, iterations: 150}
+    protocol: true
   - name: taca-classic         # the classic MATLAB grid-ACO settings (alpha 1, beta 7, zeta 0.7)
-    params: {ants: 100, iterations: 150}
+    protocol: true
   - name: iaca                 # 2-D adaptation of Wu et al. 2019 IACO (SPEC 5)
-    params: {ants: 100, iterations: 150}
+    protocol: true
   - name: iaca-adpa            # the paper's planner, literal preset (SPEC 6)
-    params: {ants: 100, iterations: 150, theta: 10, zeta0: 0.9,
-             alpha_min: 1.0, alpha_max: 4.0, beta_min: 4.0, beta_max: 9.0, Q: 1.0}
+    protocol: true
+    params: {zeta0: 0.9, alpha_min: 1.0, alpha_max: 4.0, beta_min: 4.0, beta_max: 9.0}
   - name: iaca-adpa+           # the improved, separately named variant (SPEC 11)
-    params: {ants: 100, iterations: 150}
+    protocol: true
 seeds: 20
 # No time_limit: the paper bounds a run by its 150 iterations (and results must not depend on
 # machine speed). Add e.g. "time_limit: 120" to cap each colony run at 120 s.

@@ -92,6 +92,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from agvplan.api import PAPER_GOAL, PAPER_START, builtin_map
 from agvplan.errors import InputError
+from agvplan.experiments.protocol import protocol_params
 from agvplan.grid import GridMap
 from agvplan.io.maps import load_map
 from agvplan.io.movingai import read_scen
@@ -179,6 +180,9 @@ class AlgorithmSpec(_Strict):
 
     name: str
     label: str | None = None
+    #: start from the SPEC 3 protocol values the planner takes (``protocol_params``; ``params``
+    #: and ``grid`` override them): the protocol is written once, in experiments/protocol.py
+    protocol: bool = False
     params: dict[str, Any] = Field(default_factory=dict)
     grid: dict[str, list[Any]] = Field(default_factory=dict)
     time_limit: float | None = Field(default=None, gt=0)
@@ -673,8 +677,9 @@ def _planner_configs(
         names = list(alg.grid)
         limit = alg.time_limit if alg.time_limit is not None else time_limit
         takes_limit = "anytime" in cls.capabilities
+        base = protocol_params(alg.name) if alg.protocol else {}
         for combo in itertools.product(*(alg.grid[n] for n in names)):
-            given = {**alg.params, **dict(zip(names, combo, strict=True))}
+            given = {**base, **alg.params, **dict(zip(names, combo, strict=True))}
             if takes_limit and limit is not None and "time_limit" not in given:
                 given["time_limit"] = float(limit)
             try:
