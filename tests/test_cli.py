@@ -371,7 +371,7 @@ def test_scen_astar_matches_scen_optimal(shared_data, tmp_path, capsys):
     assert len(lines) == 60
     for i, line in zip(range(10, 70), lines, strict=True):
         rec = json.loads(line)
-        assert set(rec) == set(PLAN_KEYS) | {"row", "scen_optimal"}
+        assert set(rec) == set(PLAN_KEYS) | {"row", "scen_optimal", "code_version"}
         f = rows[i]
         start, goal, optimal = (int(f[4]), int(f[5])), (int(f[6]), int(f[7])), float(f[8])
         assert rec["row"] == i and rec["scen_optimal"] == optimal
@@ -477,6 +477,17 @@ def test_scen_resume(tmp_scen, tmp_path, capsys):
     code, _, err = run([*base, "--resume", "--connectivity", "4"], capsys)
     assert_one_line_error(code, err, "--resume")
     assert out.read_text().splitlines() == lines  # refused resumes leave the file alone
+
+
+def test_scen_resume_refuses_another_code_version(tmp_scen, tmp_path, capsys, monkeypatch):
+    out = tmp_path / "o.jsonl"
+    base = ["scen", tmp_scen, "--out", out, "--algo", "astar"]
+    assert run([*base, "--rows", "0:2"], capsys)[0] == 0
+    assert json.loads(out.read_text().splitlines()[0])["code_version"].endswith("astar v1")
+    monkeypatch.setattr(agvplan.planners.base.get_planner("astar"), "version", 2)
+    code, _, err = run([*base, "--resume"], capsys)
+    assert_one_line_error(code, err, "code version")
+    assert len(out.read_text().splitlines()) == 2  # the old rows stay, none is reused
 
 
 def test_scen_interrupted_run_keeps_finished_rows(shared_data, tmp_path):

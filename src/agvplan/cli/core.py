@@ -374,8 +374,10 @@ def _write_line(fd: int, line: str) -> None:
     os.fsync(fd)
 
 
-def _done_rows(out: Path, planner: Any, seed: int, moves: dict[str, Any]) -> set[int]:
-    """Rows already in ``out`` (for ``--resume``); drops a torn last line, checks the settings."""
+def _done_rows(out: Path, planner: Any, seed: int, moves: dict[str, Any],
+               version: str) -> set[int]:
+    """Rows already in ``out`` (for ``--resume``); drops a torn last line, checks the settings
+    and the code version (a row of another version never answers this run)."""
     if not out.exists():
         return set()
     good: list[str] = []
@@ -399,6 +401,10 @@ def _done_rows(out: Path, planner: Any, seed: int, moves: dict[str, Any]) -> set
                 and rec.get("connectivity") == moves["connectivity"]
                 and rec.get("corner_cutting") == moves["corner_cutting"]
             )
+            if same and rec.get("code_version") != version:
+                raise InputError(
+                    f"{out}:{n}: written by another code version ({rec.get('code_version')!r}, "
+                    f"now {version!r}); use another --out or drop --resume")
             if not same:
                 raise InputError(
                     f"{out}:{n}: written with other settings (algorithm {rec.get('algorithm')!r}, "
@@ -419,8 +425,8 @@ def scen_command(
         Path,
         typer.Option(
             "--out", "-o", metavar="FILE.jsonl",
-            help="Output: one JSON object per row (the plan JSON plus 'row' and 'scen_optimal', "
-            "and 'error' for invalid rows), flushed to disk after every row.",
+            help="Output: one JSON object per row (the plan JSON plus 'row', 'scen_optimal' and "
+            "'code_version', and 'error' for invalid rows), flushed to disk after every row.",
         ),
     ],
     map_: Annotated[
@@ -482,7 +488,10 @@ def scen_command(
                 f"{grid.name!r} is {grid.width}x{grid.height} (scaling is not supported)"
             )
         grids.append(grid)
-    done = _done_rows(out, planner, seed, moves) if resume else set()
+    from agvplan.bench.spec import code_version
+
+    version = code_version(planner.name)
+    done = _done_rows(out, planner, seed, moves, version) if resume else set()
     counts = {s.value: 0 for s in Status}
     gaps: list[float] = []
     skipped = 0
@@ -504,6 +513,7 @@ def scen_command(
                 rec = _invalid_record(planner, grid, r, seed, str(exc))
             rec["row"] = r.row
             rec["scen_optimal"] = r.optimal_length
+            rec["code_version"] = version
             _write_line(fh.fileno(), json.dumps(rec) + "\n")
             counts[rec["status"]] += 1
             if rec["gap"] is not None:
