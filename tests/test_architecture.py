@@ -39,8 +39,12 @@ def _imports(mods: dict[str, ast.Module]) -> dict[str, set[str]]:
                 targets = subs if len(subs) == len(node.names) else [*subs, node.module]
             elif isinstance(node, ast.Import):
                 targets = [a.name for a in node.names]
-            edges[m] |= {t for t in targets
-                         if t in mods and t != m and not m.startswith(t + ".")}
+            for t in targets:
+                # importing a.b.c runs the package inits a.b (and a, imported first of all)
+                parts = t.split(".")
+                chain = [".".join(parts[:k]) for k in range(2, len(parts) + 1)]
+                edges[m] |= {c for c in chain
+                             if c in mods and c != m and not m.startswith(c + ".")}
     return edges
 
 

@@ -67,7 +67,7 @@ def test_version_bump_invalidates_stored_rows(tmp_path, monkeypatch, capsys):
 
 
 def test_protocol_entry_is_the_protocol():
-    from agvplan.experiments.protocol import PROTOCOL
+    from agvplan.protocol import PROTOCOL
 
     explicit = {"name": "iaca-adpa", "params": {k: PROTOCOL[k] for k in
                                                 ("ants", "iterations", "Q", "theta")}}

@@ -24,7 +24,7 @@ MODULES = (
     "agvplan.dynamic.simulate",
     "agvplan.fleet.execute",
     "agvplan.bench.spec",
-    "agvplan.experiments.protocol",
+    "agvplan.protocol",
 )
 
 

@@ -15,7 +15,7 @@ corner_cutting: false
 pairs:
   - paper: true
 # protocol: true takes the SPEC 3 values (ants, iterations, Q, Theta) from
-# agvplan.experiments.protocol.PROTOCOL, the one place the protocol is written.
+# agvplan.protocol.PROTOCOL, the one place the protocol is written.
 algorithms:
   - name: astar
   - name: taca                 # plain grid Ant System, fixed alpha, beta, zeta (SPEC 4)

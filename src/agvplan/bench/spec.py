@@ -92,12 +92,12 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from agvplan.api import PAPER_GOAL, PAPER_START, builtin_map
 from agvplan.errors import InputError
-from agvplan.experiments.protocol import protocol_params
 from agvplan.grid import GridMap
 from agvplan.io.maps import load_map
 from agvplan.io.movingai import read_scen
 from agvplan.io.yamlfile import read_yaml_mapping
 from agvplan.planners.base import get_planner, make_planner
+from agvplan.protocol import protocol_params
 
 __all__ = [
     "AlgorithmSpec",
@@ -181,7 +181,7 @@ class AlgorithmSpec(_Strict):
     name: str
     label: str | None = None
     #: start from the SPEC 3 protocol values the planner takes (``protocol_params``; ``params``
-    #: and ``grid`` override them): the protocol is written once, in experiments/protocol.py
+    #: and ``grid`` override them): the protocol is written once, in protocol.py
     protocol: bool = False
     params: dict[str, Any] = Field(default_factory=dict)
     grid: dict[str, list[Any]] = Field(default_factory=dict)

@@ -25,7 +25,11 @@ from agvplan import metrics
 from agvplan.api import PAPER_GOAL, PAPER_START, builtin_map, builtin_maps, plan
 from agvplan.errors import InputError
 from agvplan.experiments import scale
-from agvplan.experiments.protocol import (
+from agvplan.grid import GridMap
+from agvplan.io.atomic import atomic_write_text as write_text_atomic
+from agvplan.planners.astar import astar
+from agvplan.planners.base import get_planner
+from agvplan.protocol import (
     PROTOCOL,
     NoProgress,
     Progress,
@@ -36,10 +40,6 @@ from agvplan.experiments.protocol import (
     protocol_params,
     write_csv_atomic,
 )
-from agvplan.grid import GridMap
-from agvplan.io.atomic import atomic_write_text as write_text_atomic
-from agvplan.planners.astar import astar
-from agvplan.planners.base import get_planner
 
 if TYPE_CHECKING:
     from agvplan.dynamic.simulate import SimResult

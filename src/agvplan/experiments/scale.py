@@ -9,9 +9,10 @@ the run time against the map size.
 
 from __future__ import annotations
 
+import json
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -21,19 +22,20 @@ import numpy as np
 
 from agvplan import metrics
 from agvplan.api import load_map, plan
-from agvplan.experiments.protocol import (
+from agvplan.bench.runner import run_experiment
+from agvplan.bench.spec import expand_spec
+from agvplan.bench.store import Store
+from agvplan.grid import GridMap
+from agvplan.io import read_scen
+from agvplan.protocol import (
     PROTOCOL,
     NoProgress,
     Progress,
-    RowWriter,
-    execute,
     mean,
     pct,
     protocol_params,
     write_csv_atomic,
 )
-from agvplan.grid import GridMap
-from agvplan.io import read_scen
 
 __all__ = [
     "SCALE_ALGORITHMS",
@@ -177,12 +179,62 @@ SCALE_SUMMARY_COLUMNS = (
 )
 
 
+def scale_spec(jobs: Sequence[ScaleJob], time_limit: float, algorithms: Sequence[str],
+               seed: int) -> dict[str, Any]:
+    """The bench spec of the scale study: per map its chosen scen rows, every algorithm on the
+    SPEC 3 protocol (``protocol: true``) with ``time_limit``, one seed."""
+    rows: dict[str, list[int]] = {}
+    for job in jobs:
+        rows.setdefault(job.map_path, [])
+        if job.row not in rows[job.map_path]:
+            rows[job.map_path].append(job.row)
+    return {
+        "name": "scale",
+        "description": "agvplan paper --scale: the colonies on larger MovingAI maps",
+        "maps": [{"path": m, "pairs": [{"scen": f"{m}.scen", "rows": r}]}
+                 for m, r in rows.items()],
+        "connectivity": 8,
+        "corner_cutting": False,
+        "algorithms": [{"name": a, "protocol": True} for a in algorithms],
+        "seeds": [seed],
+        "time_limit": time_limit,
+    }
+
+
+def _scale_row(job: ScaleJob, stored: dict[str, Any]) -> dict[str, Any]:
+    """The ``scale.csv`` row of ``job`` from its stored bench row (gap against the scen's
+    optimal length)."""
+    length, opt = stored["length"], job.optimal_length
+    history = json.loads(stored["history"]) if stored["history"] else {}
+    path = json.loads(stored["path"]) if stored["path"] else []
+    return {
+        "map": Path(job.map_path).stem, "width": stored["map_width"],
+        "height": stored["map_height"], "free_cells": stored["map_free"], "row": job.row,
+        "bucket": job.bucket, "algorithm": job.algorithm, "seed": job.seed,
+        "status": stored["status"], "length": length, "optimal_length": opt,
+        "gap": None if length is None or opt <= 0 else length / opt - 1.0,
+        "turns": stored["turns"], "iterations": stored["iterations"],
+        "best_iteration": stored["best_iteration"],
+        "arrival_rate": mean(history.get("arrival_rate", [])),
+        "runtime_s": float(stored["runtime_s"] or 0.0),
+        "time_limit_hit": int((stored["iterations"] or 0) < PROTOCOL["iterations"]),
+        "path_steps": len(path),
+    }
+
+
+def _advance(advance: Callable[[], None], n: int) -> None:
+    for _ in range(n):
+        advance()
+
+
 def run_scale(
     out: Path, data_dir: Path, maps: Sequence[tuple[str, str]] = SCALE_MAPS,
     rows_per_map: int = 20, time_limit: float = 2.0, workers: int = 1,
     progress: Progress | None = None, algorithms: Sequence[str] = SCALE_ALGORITHMS, seed: int = 0,
 ) -> ScaleResults:
-    """Run the scale experiment; write ``scale.csv`` (row by row) and ``scale_summary.csv``."""
+    """Run the scale experiment through ``bench/`` (spec -> runner -> store in
+    ``OUT/scale/results.sqlite``, so an interrupted study resumes) and export ``scale.csv`` and
+    ``scale_summary.csv`` from the stored rows."""
     progress = progress or NoProgress()
     res = ScaleResults(time_limit=time_limit)
     jobs: list[ScaleJob] = []
@@ -196,11 +248,21 @@ def run_scale(
                 jobs.append(ScaleJob(str(map_path), row.row, row.bucket, tuple(row.start),
                                      tuple(row.goal), float(row.optimal_length), a, seed,
                                      time_limit))
-    advance = progress.task("scale", len(jobs))
-    with RowWriter(Path(out) / "scale.csv", SCALE_COLUMNS) as w:
-        for row in execute(run_scale_job, jobs, workers, advance):
-            w.write(row)
-            res.rows.append(row)
+    exp = expand_spec(scale_spec(jobs, time_limit, algorithms, seed), Path(out))
+    advance = progress.task("scale", len(exp.runs))
+    store_dir = Path(out) / "scale"
+    run_experiment(exp, store_dir, workers=0 if workers <= 1 else workers, progress=False,
+                   on_batch=lambda n: _advance(advance, n))
+    with Store(store_dir, create=False) as store:
+        by_run = {}
+        wanted = {r.key: r for r in exp.runs}
+        for stored in store.rows():
+            run = wanted.get(stored["key"])
+            if run is not None:
+                source = exp.maps[run.map_index].source
+                by_run[(source, run.start, run.goal, run.algorithm)] = stored
+    res.rows = [_scale_row(j, by_run[(j.map_path, j.start, j.goal, j.algorithm)]) for j in jobs]
+    write_csv_atomic(Path(out) / "scale.csv", SCALE_COLUMNS, res.rows)
     res.summary = scale_summary(res.rows)
     write_csv_atomic(Path(out) / "scale_summary.csv", SCALE_SUMMARY_COLUMNS, res.summary)
     return res
