@@ -299,9 +299,17 @@ def test_interrupted_run_keeps_finished_rows(tmp_path, optima):
 
     with pytest.raises(KeyboardInterrupt):
         xp.run_paper(cfg, Stop())
+    # every run finished before the interruption is kept (the 4th was stored when it came)
     _, rows = read_csv(tmp_path / "results.csv")
-    assert [int(r["seed"]) for r in rows] == [0, 1, 2]
+    assert [int(r["seed"]) for r in rows] == [0, 1, 2, 3]
     check_run_rows(rows, optima)
+    # and a rerun reuses them: only the fifth run is left
+    ran = []
+    res = xp.run_paper(cfg, type("P", (), {"task": lambda self, label, total: (
+        lambda: ran.append(label))})())
+    assert ran.count("paper protocol") == 1 and [r["seed"] for r in res.rows] == [0, 1, 2, 3, 4]
+    _, again = read_csv(tmp_path / "results.csv")
+    assert again[:4] == rows
 
 
 @needs_shared

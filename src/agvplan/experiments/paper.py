@@ -12,6 +12,7 @@ Every run is independent and seeded, so the results do not depend on the worker 
 
 from __future__ import annotations
 
+import json
 import math
 import statistics
 import time
@@ -23,6 +24,16 @@ from typing import TYPE_CHECKING, Any
 
 from agvplan import metrics
 from agvplan.api import PAPER_GOAL, PAPER_START, builtin_map, builtin_maps, plan
+from agvplan.bench.runner import run_experiment
+from agvplan.bench.spec import (
+    Experiment,
+    code_version,
+    expand_spec,
+    map_hash,
+    resolved_params,
+    run_key,
+)
+from agvplan.bench.store import Store
 from agvplan.errors import InputError
 from agvplan.experiments import scale
 from agvplan.grid import GridMap
@@ -33,7 +44,6 @@ from agvplan.protocol import (
     PROTOCOL,
     NoProgress,
     Progress,
-    RowWriter,
     execute,
     mean,
     pct,
@@ -372,6 +382,92 @@ def _optimum(map_name: str) -> float:
     return float(length)
 
 
+def bench_spec(name: str, jobs: Sequence[Job]) -> dict[str, Any]:
+    """The bench spec of ``jobs`` (a cartesian set: maps x algorithm entries x seeds): every
+    distinct (algorithm, parameters) is one algorithm entry, every map ``builtin:NAME`` with
+    the paper's start and goal."""
+    entries: dict[tuple[str, tuple[tuple[str, Any], ...]], str] = {}
+    for job in jobs:
+        entries.setdefault((job.algorithm, job.params), job.variant or job.algorithm)
+    return {
+        "name": name,
+        "maps": [f"builtin:{m}" for m in dict.fromkeys(j.map_name for j in jobs)],
+        "pairs": [{"paper": True}],
+        "connectivity": 8,
+        "corner_cutting": False,
+        "algorithms": [{"name": a, "label": label, "params": dict(params)}
+                       for (a, params), label in entries.items()],
+        "seeds": sorted({j.seed for j in jobs}),
+    }
+
+
+#: Sweeps with fewer runs go in this process: starting a Dask cluster and warming its workers
+#: takes 10-20 s, more than two workers save on the paper's 20x20 runs (~20 ms each).
+CLUSTER_MIN_RUNS = 1500
+
+
+def run_jobs(name: str, jobs: Sequence[Job], store_dir: Path, csv_path: Path,
+             columns: Sequence[str], workers: int = 1,
+             advance: Callable[[], None] | None = None) -> list[Run]:
+    """Run ``jobs`` through ``bench/`` (spec -> runner -> store in ``store_dir``, so an
+    interrupted run resumes and a stored row answers only a run it matches), export their rows
+    to ``csv_path`` in job order and return their :class:`Run` records.
+
+    On an interruption the finished (stored) runs are exported before it propagates. Results do
+    not depend on ``workers`` (a local Dask cluster for sweeps of :data:`CLUSTER_MIN_RUNS` runs
+    or more).
+    """
+    exp = expand_spec(bench_spec(name, jobs), store_dir)
+    tick = advance or (lambda: None)
+    n_workers = workers if workers > 1 and len(exp.runs) >= CLUSTER_MIN_RUNS else 0
+    try:
+        run_experiment(exp, store_dir, workers=n_workers, progress=False,
+                       on_batch=lambda n: _ticks(tick, n))
+    finally:
+        runs = _stored_runs(exp, jobs, store_dir)
+        write_csv_atomic(csv_path, columns, [r.row for r in runs])
+    return runs
+
+
+def _stored_runs(exp: Experiment, jobs: Sequence[Job], store_dir: Path) -> list[Run]:
+    """The :class:`Run` of every job whose run is in the store, in job order."""
+    with Store(store_dir, create=False) as store:
+        wanted = {r.key for r in exp.runs}
+        stored = {row["key"]: row for row in store.rows() if row["key"] in wanted}
+    out = []
+    for job in jobs:
+        grid, start, goal = paper_problem(job.map_name)
+        key = run_key(map_hash(grid), start, goal, job.algorithm,
+                      resolved_params(job.algorithm, dict(job.params)), job.seed,
+                      code_version(job.algorithm))
+        if key in stored:
+            out.append(_stored_run(job, stored[key]))
+    return out
+
+
+def _ticks(tick: Callable[[], None], n: int) -> None:
+    for _ in range(n):
+        tick()
+
+
+def _stored_run(job: Job, row: dict[str, Any]) -> Run:
+    """A :class:`Run` from its stored bench row (the ``results.csv`` columns)."""
+    history = json.loads(row["history"]) if row["history"] else {}
+    out = {
+        "map": job.map_name, "algorithm": job.algorithm, "seed": job.seed,
+        "status": row["status"], "length": row["length"],
+        "optimal_length": row["optimal_length"], "gap": row["gap"], "turns": row["turns"],
+        "turning_angle": row["turning_angle"], "best_iteration": row["best_iteration"],
+        "stable_iteration": row["stable_iteration"],
+        "arrival_rate": mean(history.get("arrival_rate", [])),
+        "runtime_s": float(row["runtime_s"] or 0.0),
+        "path": json.loads(row["path"]) if row["path"] else [],
+    }
+    if job.variant:
+        out = {"variant": job.variant, **out}
+    return Run(job, out, history if job.keep_history else None)
+
+
 def run_paper(config: PaperConfig, progress: Progress | None = None) -> PaperResults:
     """Run the protocol (and ablation, and ``--scale``) and write the CSV files into ``config.out``.
 
@@ -393,12 +489,11 @@ def run_paper(config: PaperConfig, progress: Progress | None = None) -> PaperRes
         for m in maps for a in config.algorithms for s in range(config.runs)
     ]
     advance = progress.task("paper protocol", len(jobs))
-    with RowWriter(out / "results.csv", RESULT_COLUMNS) as w:
-        for run in execute(run_job, jobs, config.workers, advance):
-            w.write(run.row)
-            res.rows.append(run.row)
-            if run.history is not None:
-                res.histories.setdefault(run.job.algorithm, []).append(run.history)
+    for run in run_jobs("paper", jobs, out / "bench", out / "results.csv", RESULT_COLUMNS,
+                        config.workers, advance):
+        res.rows.append(run.row)
+        if run.history is not None:
+            res.histories.setdefault(run.job.algorithm, []).append(run.history)
     res.summary = summarize(res.rows, optimum)
     write_csv_atomic(out / "summary.csv", SUMMARY_COLUMNS, res.summary)
 
@@ -412,10 +507,9 @@ def run_paper(config: PaperConfig, progress: Progress | None = None) -> PaperRes
             for m in abl_maps for v in res.variants for s in range(abl_runs)
         ]
         advance = progress.task("ablation", len(jobs))
-        with RowWriter(out / "ablation.csv", ABLATION_COLUMNS) as w:
-            for run in execute(run_job, jobs, config.workers, advance):
-                w.write(run.row)
-                res.ablation_rows.append(run.row)
+        runs = run_jobs("paper-ablation", jobs, out / "bench", out / "ablation.csv",
+                        ABLATION_COLUMNS, config.workers, advance)
+        res.ablation_rows = [run.row for run in runs]
         res.ablation_summary = summarize(res.ablation_rows, optimum, by=("map", "variant",
                                                                         "algorithm"))
         write_csv_atomic(out / "ablation_summary.csv", ABLATION_SUMMARY_COLUMNS,
