@@ -140,7 +140,8 @@ def _dynamic_run(
 ) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
     """One :func:`agvplan.dynamic.simulate` run of a scenario document on ``grid``.
 
-    ``status`` is ``solved`` when the AGV reached its goal (``failed`` otherwise), ``length`` the
+    ``status`` is the simulation's (``solved``: reached its goal, ``timeout``: T_max came
+    first, ``no_path``: no global path), ``length`` the
     executed length, ``runtime_s`` the whole simulation (global plan included), ``path`` the
     AGV's cell at every step. The metrics of issue 4 item 4 get their own columns, the mean and
     median decision time per step in ms; the full metrics go to ``metrics`` and, when ``keep``,
@@ -156,7 +157,7 @@ def _dynamic_run(
     runtime = time.perf_counter() - t0
     m = res.metrics
     d = {
-        "status": "solved" if res.reached else "failed",
+        "status": res.status.value,
         "length": m.get("executed_length"),
         "runtime_s": runtime,
         "path": [[int(x), int(y)] for x, y in res.agv],
@@ -260,6 +261,7 @@ def _static_row(exp: Experiment, run: RunSpec) -> dict[str, Any]:
         "label": run.label,
         "params": run.params,
         "seed": run.seed,
+        "code_version": run.code_version,
     }
 
 
@@ -378,7 +380,7 @@ def run_experiment(
     every batch committed before it stays in the store.
     """
     if workers is not None and workers < 0:
-        raise InputError(f"--workers must be >= 0, got {workers}")
+        raise InputError(f"workers must be >= 0, got {workers}")
     t0 = time.perf_counter()
     store = Store(out_dir)
     try:

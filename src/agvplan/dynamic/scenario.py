@@ -25,6 +25,7 @@ one line naming the file and the field.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, cast
 
@@ -32,6 +33,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from agvplan.dynamic.config import WindowConfig, window_config
 from agvplan.dynamic.obstacles import Obstacle
 from agvplan.dynamic.simulate import DEFAULT_PLANNER, SimResult, simulate
 from agvplan.errors import InputError
@@ -39,6 +41,7 @@ from agvplan.grid import GridMap
 from agvplan.io.atomic import atomic_write_text
 from agvplan.io.matrix import parse_matrix_text
 from agvplan.io.yamlfile import read_yaml_mapping
+from agvplan.planners.base import make_planner
 from agvplan.planners.pso import PSOParams
 
 if TYPE_CHECKING:
@@ -63,15 +66,6 @@ class PlannerSpec(_Strict):
     seed: int = Field(0, ge=0)
     params: dict[str, Any] | None = None
     replan: Literal["planner", "astar"] = "planner"
-
-
-class WindowSpec(_Strict):
-    radius: int = Field(3, ge=1, le=50)
-    horizon: int | None = Field(None, ge=1, le=100)
-    side_wait_limit: int | None = Field(None, ge=0, le=1000)
-    cautious: bool = True
-    defer_unknown: bool = True
-    pass_first: bool = True
 
 
 class ObstacleSpec(_Strict):
@@ -115,8 +109,8 @@ class ScenarioSpec(_Strict):
     corner_cutting: bool = False
     agv: AGVSpec
     planner: PlannerSpec = PlannerSpec()
-    window: WindowSpec = WindowSpec()
-    pso: PSOParams = PSOParams()
+    window: WindowConfig = WindowConfig()
+    pso: PSOParams | None = None
     obstacles: list[ObstacleSpec] = []
     seed: int = Field(0, ge=0)
     max_steps: int | None = Field(None, ge=1, le=100000)
@@ -126,6 +120,11 @@ class ScenarioSpec(_Strict):
         given = [k for k in ("map", "builtin", "grid") if getattr(self, k) is not None]
         if len(given) != 1:
             raise ValueError("give exactly one of map:, builtin: or grid:")
+        if self.pso is not None:  # the top-level pso: is the window's PSO
+            if "pso" in self.window.model_fields_set:
+                raise ValueError("give the PSO parameters once: pso: or window.pso:")
+            self.window = self.window.model_copy(update={"pso": self.pso})
+            self.pso = None
         return self
 
 
@@ -148,16 +147,21 @@ class Scenario:
             for o in spec.obstacles
         ]
 
-    def run(self, seed: int | None = None, record: bool = False) -> SimResult:
-        """Simulate (``seed`` overrides the scenario's run seed)."""
+    @property
+    def window(self) -> WindowConfig:
+        """The scroll-window settings (``window:``; a top-level ``pso:`` is its PSO)."""
+        return self.spec.window
+
+    def run(self, seed: int | None = None, record: bool = False,
+            sets: Mapping[str, Mapping[str, Any]] | None = None) -> SimResult:
+        """Simulate (``seed`` overrides the scenario's run seed; ``sets`` the window settings,
+        as ``{"window": {...}, "pso": {...}}``, see :func:`~agvplan.dynamic.config.window_config`)."""
         s = self.spec
         return simulate(
             self.grid, self.start, self.goal, self.obstacles, name=self.name,
+            window=window_config(sets, self.window),
             algorithm=s.planner.algorithm, planner_params=s.planner.params,
-            planner_seed=s.planner.seed, replan=s.planner.replan, radius=s.window.radius,
-            horizon=s.window.horizon, side_wait_limit=s.window.side_wait_limit, pso=s.pso,
-            cautious=s.window.cautious, defer_unknown=s.window.defer_unknown,
-            pass_first=s.window.pass_first, max_steps=s.max_steps,
+            planner_seed=s.planner.seed, replan=s.planner.replan, max_steps=s.max_steps,
             seed=s.seed if seed is None else seed, record=record,
             scenario_info={"source": self.source},
         )
@@ -200,13 +204,10 @@ def parse_scenario(data: Any, where: str = "scenario", base: Path | None = None,
     else:
         grid = GridMap(_grid_from_rows(spec.grid or [], where), "grid", **moves)
     name = spec.name or default_name
-    if spec.planner.algorithm != "astar" or spec.planner.params:
-        from agvplan.planners.base import make_planner
-
-        try:  # unknown algorithm or parameters: fail before any run
-            make_planner(spec.planner.algorithm, **(spec.planner.params or {}))
-        except InputError as exc:
-            raise InputError(f"{where}: planner: {exc}") from None
+    try:  # unknown algorithm or parameters: fail before any run
+        make_planner(spec.planner.algorithm, **(spec.planner.params or {}))
+    except InputError as exc:
+        raise InputError(f"{where}: planner: {exc}") from None
     try:
         grid.check_cell(spec.agv.start, "agv.start")
         grid.check_cell(spec.agv.goal, "agv.goal")

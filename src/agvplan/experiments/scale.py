@@ -9,9 +9,10 @@ the run time against the map size.
 
 from __future__ import annotations
 
+import json
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -19,20 +20,22 @@ from typing import Any
 
 import numpy as np
 
+from agvplan import metrics
 from agvplan.api import load_map, plan
-from agvplan.experiments.paper import (
+from agvplan.bench.runner import run_experiment
+from agvplan.bench.spec import expand_spec
+from agvplan.bench.store import Store
+from agvplan.grid import GridMap
+from agvplan.io import read_scen
+from agvplan.protocol import (
     PROTOCOL,
+    NoProgress,
     Progress,
-    RowWriter,
-    _mean,
-    _NoProgress,
-    _pct,
-    execute,
+    mean,
+    pct,
     protocol_params,
     write_csv_atomic,
 )
-from agvplan.grid import GridMap
-from agvplan.io import read_scen
 
 __all__ = [
     "SCALE_ALGORITHMS",
@@ -61,8 +64,6 @@ SCALE_COLUMNS = (
     "runtime_s",
     "time_limit_hit", "path_steps",
 )
-#: Absolute tolerance for "optimal" against the scen lengths (given to 8 decimals).
-SCEN_TOL = 1e-6
 
 
 def candidate_dirs() -> list[Path]:
@@ -128,7 +129,7 @@ def run_scale_job(job: ScaleJob) -> dict[str, Any]:
         "algorithm": job.algorithm, "seed": job.seed, "status": r.status.value,
         "length": r.length, "optimal_length": opt, "gap": gap, "turns": r.turns,
         "iterations": r.iterations, "best_iteration": r.best_iteration,
-        "arrival_rate": _mean(r.history.get("arrival_rate", [])),
+        "arrival_rate": mean(r.history.get("arrival_rate", [])),
         "runtime_s": float(r.runtime_s),
         "time_limit_hit": int((r.iterations or 0) < PROTOCOL["iterations"]),
         "path_steps": len(r.path),
@@ -154,18 +155,18 @@ def scale_summary(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     for (m, a), grp in groups.items():
         solved = [r for r in grp if r["status"] == "solved"]
         gaps = [r["gap"] for r in solved if r["gap"] is not None]
-        opt = [r for r in solved if abs(r["length"] - r["optimal_length"]) <= SCEN_TOL]
+        opt = [r for r in solved if metrics.is_optimal(r["length"], r["optimal_length"])]
         lim = [r for r in grp if r["time_limit_hit"]]
         out.append({
             "map": m, "algorithm": a, "width": grp[0]["width"], "height": grp[0]["height"],
             "free_cells": grp[0]["free_cells"], "runs": len(grp),
             "success_rate": len(solved) / len(grp), "optimal_rate": len(opt) / len(grp),
-            "mean_gap": _mean(gaps), "max_gap": max(gaps) if gaps else None,
-            "mean_runtime_s": _mean(r["runtime_s"] for r in grp),
+            "mean_gap": mean(gaps), "max_gap": max(gaps) if gaps else None,
+            "mean_runtime_s": mean(r["runtime_s"] for r in grp),
             "time_limit_hits": len(lim),
-            "mean_iterations_when_limited": _mean(r["iterations"] for r in lim),
-            "mean_arrival_rate": _mean(r["arrival_rate"] for r in grp),
-            "ms_per_iteration": _mean(1000 * r["runtime_s"] / r["iterations"]
+            "mean_iterations_when_limited": mean(r["iterations"] for r in lim),
+            "mean_arrival_rate": mean(r["arrival_rate"] for r in grp),
+            "ms_per_iteration": mean(1000 * r["runtime_s"] / r["iterations"]
                                       for r in grp if r["iterations"]),
         })
     return out
@@ -178,13 +179,63 @@ SCALE_SUMMARY_COLUMNS = (
 )
 
 
+def scale_spec(jobs: Sequence[ScaleJob], time_limit: float, algorithms: Sequence[str],
+               seed: int) -> dict[str, Any]:
+    """The bench spec of the scale study: per map its chosen scen rows, every algorithm on the
+    SPEC 3 protocol (``protocol: true``) with ``time_limit``, one seed."""
+    rows: dict[str, list[int]] = {}
+    for job in jobs:
+        rows.setdefault(job.map_path, [])
+        if job.row not in rows[job.map_path]:
+            rows[job.map_path].append(job.row)
+    return {
+        "name": "scale",
+        "description": "agvplan paper --scale: the colonies on larger MovingAI maps",
+        "maps": [{"path": m, "pairs": [{"scen": f"{m}.scen", "rows": r}]}
+                 for m, r in rows.items()],
+        "connectivity": 8,
+        "corner_cutting": False,
+        "algorithms": [{"name": a, "protocol": True} for a in algorithms],
+        "seeds": [seed],
+        "time_limit": time_limit,
+    }
+
+
+def _scale_row(job: ScaleJob, stored: dict[str, Any]) -> dict[str, Any]:
+    """The ``scale.csv`` row of ``job`` from its stored bench row (gap against the scen's
+    optimal length)."""
+    length, opt = stored["length"], job.optimal_length
+    history = json.loads(stored["history"]) if stored["history"] else {}
+    path = json.loads(stored["path"]) if stored["path"] else []
+    return {
+        "map": Path(job.map_path).stem, "width": stored["map_width"],
+        "height": stored["map_height"], "free_cells": stored["map_free"], "row": job.row,
+        "bucket": job.bucket, "algorithm": job.algorithm, "seed": job.seed,
+        "status": stored["status"], "length": length, "optimal_length": opt,
+        "gap": None if length is None or opt <= 0 else length / opt - 1.0,
+        "turns": stored["turns"], "iterations": stored["iterations"],
+        "best_iteration": stored["best_iteration"],
+        "arrival_rate": mean(history.get("arrival_rate", [])),
+        "runtime_s": float(stored["runtime_s"] or 0.0),
+        "time_limit_hit": int((stored["iterations"] or 0) < PROTOCOL["iterations"]),
+        "path_steps": len(path),
+    }
+
+
+def _advance(advance: Callable[[], None], n: int) -> None:
+    for _ in range(n):
+        advance()
+
+
 def run_scale(
     out: Path, data_dir: Path, maps: Sequence[tuple[str, str]] = SCALE_MAPS,
     rows_per_map: int = 20, time_limit: float = 2.0, workers: int = 1,
     progress: Progress | None = None, algorithms: Sequence[str] = SCALE_ALGORITHMS, seed: int = 0,
 ) -> ScaleResults:
-    """Run the scale experiment; write ``scale.csv`` (row by row) and ``scale_summary.csv``."""
-    progress = progress or _NoProgress()
+    """Run the scale experiment through ``bench/`` (spec -> runner -> store in
+    ``OUT/scale/results.sqlite``, so an interrupted study resumes) and export ``scale.csv`` and
+    ``scale_summary.csv`` from the stored rows."""
+    progress = progress or NoProgress()
     res = ScaleResults(time_limit=time_limit)
     jobs: list[ScaleJob] = []
     for folder, name in maps:
@@ -197,11 +248,21 @@ def run_scale(
                 jobs.append(ScaleJob(str(map_path), row.row, row.bucket, tuple(row.start),
                                      tuple(row.goal), float(row.optimal_length), a, seed,
                                      time_limit))
-    advance = progress.task("scale", len(jobs))
-    with RowWriter(Path(out) / "scale.csv", SCALE_COLUMNS) as w:
-        for row in execute(run_scale_job, jobs, workers, advance):
-            w.write(row)
-            res.rows.append(row)
+    exp = expand_spec(scale_spec(jobs, time_limit, algorithms, seed), Path(out))
+    advance = progress.task("scale", len(exp.runs))
+    store_dir = Path(out) / "scale"
+    run_experiment(exp, store_dir, workers=0 if workers <= 1 else workers, progress=False,
+                   on_batch=lambda n: _advance(advance, n))
+    with Store(store_dir, create=False) as store:
+        by_run = {}
+        wanted = {r.key: r for r in exp.runs}
+        for stored in store.rows():
+            run = wanted.get(stored["key"])
+            if run is not None:
+                source = exp.maps[run.map_index].source
+                by_run[(source, run.start, run.goal, run.algorithm)] = stored
+    res.rows = [_scale_row(j, by_run[(j.map_path, j.start, j.goal, j.algorithm)]) for j in jobs]
+    write_csv_atomic(Path(out) / "scale.csv", SCALE_COLUMNS, res.rows)
     res.summary = scale_summary(res.rows)
     write_csv_atomic(Path(out) / "scale_summary.csv", SCALE_SUMMARY_COLUMNS, res.summary)
     return res
@@ -215,8 +276,8 @@ def _map_facts(res: ScaleResults, algorithm: str, s: dict[str, Any]) -> list[str
     solved = [r for r in rows if r["status"] == "solved" and r["gap"] is not None]
     parts = []
     if failed:
-        arrival = _mean(r["arrival_rate"] for r in failed)
-        its = _mean(r["iterations"] for r in failed)
+        arrival = mean(r["arrival_rate"] for r in failed)
+        its = mean(r["iterations"] for r in failed)
         text = (f"The {len(failed)} unsolved rows have scen optima from "
                 f"{min(r['optimal_length'] for r in failed):.0f} to "
                 f"{max(r['optimal_length'] for r in failed):.0f} (the map's rows go up to "
@@ -225,7 +286,7 @@ def _map_facts(res: ScaleResults, algorithm: str, s: dict[str, Any]) -> list[str
                 f"{res.time_limit:g} s limit")
         if arrival is not None and its is not None:
             text += (f" after {its:.0f} iterations with a mean ant arrival rate of "
-                     f"{_pct(arrival, 1)}")
+                     f"{pct(arrival, 1)}")
             if arrival < 0.01:
                 text += (": almost no ant ever reached the goal, most likely because over "
                          "distances this long the ants' walk, guided only by the distance to "
@@ -233,16 +294,16 @@ def _map_facts(res: ScaleResults, algorithm: str, s: dict[str, Any]) -> list[str
                          "no pheromone trail to reinforce")
         parts.append(text + ".")
     if limited:
-        ms = _mean(1000 * r["runtime_s"] / r["iterations"] for r in limited if r["iterations"])
+        ms = mean(1000 * r["runtime_s"] / r["iterations"] for r in limited if r["iterations"])
         parts.append(
             f"{len(limited)} of {len(rows)} runs hit the time limit after "
-            f"{_mean(r['iterations'] for r in limited):.0f} of {PROTOCOL['iterations']} "
+            f"{mean(r['iterations'] for r in limited):.0f} of {PROTOCOL['iterations']} "
             f"iterations on average ({ms:.0f} ms per iteration of {PROTOCOL['ants']} ants there): "
             "every ant walks a whole start-goal path, so an iteration costs time in proportion to "
             "ants x path length, and a longer --scale-time-limit buys more iterations.")
     if solved and s["mean_gap"] is not None and s["mean_gap"] > 0.01:
-        conv = _mean(r["best_iteration"] for r in solved)
-        its = _mean(r["iterations"] for r in solved)
+        conv = mean(r["best_iteration"] for r in solved)
+        its = mean(r["iterations"] for r in solved)
         if conv is not None and its is not None:
             parts.append(
                 f"The solved runs last improved their best path at iteration {conv:.0f} on "
@@ -251,10 +312,10 @@ def _map_facts(res: ScaleResults, algorithm: str, s: dict[str, Any]) -> list[str
     if len(solved) > 1:
         far = sorted(solved, key=lambda r: r["optimal_length"])
         near, half = far[: len(far) // 2], far[len(far) // 2:]
-        g_near, g_far = _mean(r["gap"] for r in near), _mean(r["gap"] for r in half)
+        g_near, g_far = mean(r["gap"] for r in near), mean(r["gap"] for r in half)
         if g_near is not None and g_far is not None:
-            parts.append(f"Gap on the shorter half of the solved rows {_pct(g_near, 2)}, on the "
-                         f"longer half {_pct(g_far, 2)}.")
+            parts.append(f"Gap on the shorter half of the solved rows {pct(g_near, 2)}, on the "
+                         f"longer half {pct(g_far, 2)}.")
     return parts
 
 
@@ -268,15 +329,15 @@ def _breakdown(res: ScaleResults, algorithm: str) -> str:
     if not bad:
         return (f"{algorithm}: no breakdown up to {summ[-1]['map']} ({summ[-1]['free_cells']} free "
                 f"cells): every row solved, mean gap at most 1 % (largest mean gap "
-                f"{_pct(max(s['mean_gap'] or 0 for s in summ), 2)}).")
+                f"{pct(max(s['mean_gap'] or 0 for s in summ), 2)}).")
     parts = []
     for i, name in enumerate(dict.fromkeys([bad[0]["map"], summ[-1]["map"]])):
         s = next(x for x in summ if x["map"] == name)
         lead = (f"{algorithm} first breaks down on" if i == 0 else "On the largest map,")
         parts.append(
             f"{lead} {s['map']} ({s['width']}x{s['height']}, {s['free_cells']} free cells): "
-            f"{_pct(s['success_rate'])} of rows solved, {_pct(s['optimal_rate'])} optimal, mean "
-            f"gap of the solved rows {_pct(s['mean_gap'], 2)} (max {_pct(s['max_gap'], 1)})"
+            f"{pct(s['success_rate'])} of rows solved, {pct(s['optimal_rate'])} optimal, mean "
+            f"gap of the solved rows {pct(s['mean_gap'], 2)} (max {pct(s['max_gap'], 1)})"
             + (f"; {good[-1]['map']} was still fine" if i == 0 and good
                and good[-1]["free_cells"] < s["free_cells"] else "") + ".")
         parts += _map_facts(res, algorithm, s)
@@ -296,8 +357,8 @@ def scale_report_lines(res: ScaleResults) -> list[str]:
     for s in sorted(res.summary, key=lambda s: (s["free_cells"], s["algorithm"])):
         lines.append(
             f"| {s['map']} | {s['width']}x{s['height']} | {s['free_cells']} | {s['algorithm']} | "
-            f"{_pct(s['success_rate'])} | {_pct(s['optimal_rate'])} | {_pct(s['mean_gap'], 2)} | "
-            f"{_pct(s['max_gap'], 2)} | {s['time_limit_hits']}/{s['runs']} | "
+            f"{pct(s['success_rate'])} | {pct(s['optimal_rate'])} | {pct(s['mean_gap'], 2)} | "
+            f"{pct(s['max_gap'], 2)} | {s['time_limit_hits']}/{s['runs']} | "
             f"{1000 * (s['mean_runtime_s'] or math.nan):.0f} ms |"
         )
     lines.append("")
