@@ -136,10 +136,11 @@ class Planner:
 class Scheduler:
     """``pyTaskScheduler`` backed by agvplan's min-cost matching assigner."""
 
-    def __init__(self, method: str = "matching", guard: int = 12) -> None:
+    def __init__(self, method: str = "matching", guard: int = 12, reassign: bool = True) -> None:
         self.env: Any = None
         self.method = method
         self.guard = guard
+        self.reassign = reassign
 
     def initialize(self, preprocess_time_limit: int) -> None:
         """Build the move graph (shared with the planner)."""
@@ -161,7 +162,7 @@ class Scheduler:
             k = sched[a]
             # an agent keeps a task it has opened, or may open before this schedule applies
             if k >= 0 and k in pool and (
-                int(pool[k].idx_next_loc) > 0
+                not self.reassign or int(pool[k].idx_next_loc) > 0
                 or self.tables.distance(int(pos[a]), int(pool[k].locations[0])) <= self.guard
             ):
                 keep.add(k)
