@@ -163,9 +163,9 @@ def fleet_command(
 
 
 def terminal_command(
-    cranes: Annotated[int, typer.Option("--cranes", help="Q quay cranes")] = 2,
-    blocks: Annotated[int, typer.Option("--blocks", help="B yard blocks")] = 4,
-    agvs: Annotated[int, typer.Option("--agvs", help="N AGVs")] = 6,
+    cranes: Annotated[int | None, typer.Option("--cranes", help="Q quay cranes [2; 4 with --lifelong]")] = None,
+    blocks: Annotated[int | None, typer.Option("--blocks", help="B yard blocks [4; 8 with --lifelong]")] = None,
+    agvs: Annotated[str, typer.Option("--agvs", help="N AGVs (--lifelong: N1,N2,...)")] = "6",
     tasks: Annotated[int, typer.Option("--tasks", help="T container moves")] = 12,
     out: Annotated[Path, typer.Option("--out", help="output folder")] = Path("terminal"),
     method: Annotated[str, typer.Option(help=_METHODS)] = "itw",
@@ -176,8 +176,22 @@ def terminal_command(
     connectivity: Annotated[int, typer.Option(help="4 or 8")] = 8,
     seed: Annotated[int, typer.Option(help="seed of the task generator and planner")] = 0,
     gif: Annotated[bool, typer.Option(help="also write schedule.gif")] = False,
+    lifelong: Annotated[bool, typer.Option("--lifelong", help="run the terminal for --hours")] = False,
+    hours: Annotated[float, typer.Option("--hours", help="--lifelong: simulated hours")] = 1.0,
+    seeds: Annotated[int, typer.Option("--seeds", help="--lifelong: seeds per fleet size")] = 20,
 ) -> None:
     """Generate a container terminal (map, fleet YAML), plan it and draw it."""
+    if lifelong:
+        from agvplan.cli.lifelong import terminal_lifelong
+
+        return terminal_lifelong(hours, agvs, out, seeds, 4 if cranes is None else cranes,
+                                 8 if blocks is None else blocks, gif)
+    cranes = 2 if cranes is None else cranes
+    blocks = 4 if blocks is None else blocks
+    try:
+        n_agvs = int(agvs)
+    except ValueError:
+        raise InputError(f"--agvs expects a number of AGVs, got {agvs!r}") from None
     import numpy as np
 
     from agvplan.cli.core import parse_set
@@ -190,7 +204,7 @@ def terminal_command(
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out} exists and is not a folder")
     layout = make_terminal(cranes, blocks, connectivity=connectivity)
-    inst = terminal_instance(layout, agvs, make_tasks(layout, tasks, np.random.default_rng(seed)))
+    inst = terminal_instance(layout, n_agvs, make_tasks(layout, tasks, np.random.default_rng(seed)))
     # plan first, so that a bad method or planner writes nothing
     result = plan_fleet(inst, method, planner=planner, planner_params=parse_set(set_), seed=seed)
     out.mkdir(parents=True, exist_ok=True)

@@ -79,9 +79,13 @@ def lifelong_command(
 
 def terminal_lifelong(hours: float, agvs: str, out: Path, seeds: int, cranes: int, blocks: int,
                       gif: bool) -> None:
-    """``agvplan terminal --lifelong``: the terminal run for ``hours`` per fleet size and seed."""
+    """``agvplan terminal --lifelong``: the terminal run for ``hours`` per fleet size and seed;
+    writes ``throughput.csv``, ``throughput.png``, ``summary.json`` and (``gif``)
+    ``terminal.gif``."""
+    from agvplan.fleet.terminal import make_terminal
     from agvplan.io.atomic import atomic_write_text
-    from agvplan.lifelong.terminal import TerminalOptions, sweep, write_throughput_csv
+    from agvplan.lifelong.terminal import TerminalOptions, run_terminal, sweep
+    from agvplan.viz.lifelong import animate_terminal, plot_throughput
 
     try:
         sizes = [int(v) for v in agvs.split(",") if v.strip()]
@@ -96,27 +100,39 @@ def terminal_lifelong(hours: float, agvs: str, out: Path, seeds: int, cranes: in
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out} exists and is not a folder")
     opts = TerminalOptions(hours=hours, cranes=cranes, blocks=blocks)
+    layout = make_terminal(cranes, blocks, buffer_lanes=3, connectivity=4)
+    if max(sizes) > len(layout.depots):
+        raise InputError(f"{max(sizes)} AGVs need as many depots; this terminal has {len(layout.depots)}")
     out.mkdir(parents=True, exist_ok=True)
     rows = sweep(opts, sizes, seeds, progress=lambda msg: typer.echo(msg, err=True),
                  csv_path=out / "throughput.csv")
-    write_throughput_csv(rows, out / "throughput.csv")
-    written = ["throughput.csv"]
-    from agvplan.viz.lifelong import animate_terminal, plot_throughput
-
-    plot_throughput(rows, out / "throughput.png", cranes)
-    written.append("throughput.png")
+    ceiling = 3600.0 / (opts.qc_restore_s + opts.qc_move_s)
+    plot_throughput(rows, out / "throughput.png", cranes, ceiling)
+    written = ["throughput.csv", "throughput.png"]
+    mean = {n: sum(r.moves_per_qc_hour for r in rows if r.agvs == n) / seeds for n in sizes}
+    best = max(sizes, key=lambda n: mean[n])
     if gif:
-        best = max(sizes, key=lambda n: sum(r.moves_per_qc_hour for r in rows if r.agvs == n))
-        animate_terminal(opts, best, out / "terminal.gif")
+        run = run_terminal(opts, best, 0, keep_tracks=True)
+        animate_terminal(layout.grid, run.tracks, out / "terminal.gif", best, start=600)
         written.append("terminal.gif")
-    summary = {str(n): round(sum(r.moves_per_qc_hour for r in rows if r.agvs == n)
-                             / max(1, sum(1 for r in rows if r.agvs == n)), 2) for n in sizes}
-    atomic_write_text(out / "summary.json", json.dumps({"moves_per_qc_hour": summary}, indent=2))
+    summary = {
+        "hours": hours, "seeds": seeds, "cranes": cranes, "crane_ceiling": round(ceiling, 2),
+        "best_agvs": best,
+        "by_agvs": {str(n): {
+            "moves_per_qc_hour": round(mean[n], 2),
+            "utilisation": round(sum(r.utilisation for r in rows if r.agvs == n) / seeds, 3),
+            "waiting_s_per_move": round(sum(r.waiting_s_per_move for r in rows if r.agvs == n) / seeds, 1),
+            "delay_cost": round(sum(r.delay_cost for r in rows if r.agvs == n) / seeds, 1),
+            "collisions": sum(r.collisions for r in rows if r.agvs == n),
+            "deadlocks": sum(r.deadlocks for r in rows if r.agvs == n)} for n in sizes},
+    }
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
     written.append("summary.json")
     for n in sizes:
-        sel = [r for r in rows if r.agvs == n]
-        typer.echo(f"{n} AGVs: {summary[str(n)]} moves/QC/h, collisions "
-                   f"{sum(r.collisions for r in sel)}, deadlocks {sum(r.deadlocks for r in sel)}")
+        d = summary["by_agvs"][str(n)]
+        typer.echo(f"{n} AGVs: {d['moves_per_qc_hour']} moves/QC/h, utilisation {d['utilisation']}, "
+                   f"waiting {d['waiting_s_per_move']} s/move, crane idle {d['delay_cost']} s/QC/h, "
+                   f"collisions {d['collisions']}, deadlocks {d['deadlocks']}")
     typer.echo(f"wrote {', '.join(str(out / w) for w in written)}")
 
 

@@ -101,6 +101,9 @@ class _Terminal:
         self.bays = [cell(p) for pts in layout.block_points for p in pts]
         self.bay_block = [b for b, pts in enumerate(layout.block_points) for _ in pts]
         self.depots = [cell(p) for p in layout.depots[:n]]
+        y0 = layout.rows["yard"][0]
+        self.pocket = np.zeros(self.nbr.shape[0], dtype=bool)  # dead-end bays of the blocks
+        self.pocket[y0 * self.w:] = True
         r0, r1 = layout.rows["driving"]
         self.lanes = [y * self.w + x for y in range(r0, r1 + 1) for x in range(1, self.w - 1)
                       if not g.blocked[y, x]]
@@ -137,7 +140,7 @@ class _Terminal:
 
     def assign(self) -> None:
         free = [a for a in range(self.n) if self.job_of[a] < 0]
-        open_jobs = [k for k, j in enumerate(self.jobs) if j.agent < 0]
+        open_jobs = [k for k, j in enumerate(self.jobs) if j.agent == -1]
         if not free or not open_jobs:
             return
         firsts = [self._errand(self.jobs[k]) for k in open_jobs]
@@ -192,6 +195,8 @@ class _Terminal:
         self.prio[:n] += has_job
         pr = self.prio.copy()
         pr[n:] += 1e9  # manned vehicles first: AGVs give way
+        leaving = self.pocket[self.pos[:n]] & (goals[:n] != self.pos[:n])
+        pr[:n][leaving] += 1e6  # out of a dead-end bay before anyone goes in
         order = np.argsort(-pr, kind="stable").astype(np.int32)
         slot = self.tables.slots(goals)
         occ = np.full(self.nbr.shape[0], -1, dtype=np.int32)
@@ -200,7 +205,7 @@ class _Terminal:
                   order, fixed, self.rng.integers(0, 1 << 30, size=n + m), False, occ, occ.copy(), nxt)
         moved = nxt[:n] != self.pos[:n]
         self.pos = nxt
-        self.still = np.where(moved, 0, self.still + 1)
+        self.still = np.where(moved | ~has_job | fixed[:n], 0, self.still + 1)
         for a in range(n):
             k = self.job_of[a]
             if k >= 0 and self.service_until[a] <= t + 1 and self.pos[a] == self._errand(self.jobs[k]):
