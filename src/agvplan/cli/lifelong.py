@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -115,7 +115,7 @@ def terminal_lifelong(hours: float, agvs: str, out: Path, seeds: int, cranes: in
         run = run_terminal(opts, best, 0, keep_tracks=True)
         animate_terminal(layout.grid, run.tracks, out / "terminal.gif", best, start=600)
         written.append("terminal.gif")
-    summary = {
+    summary: dict[str, Any] = {
         "hours": hours, "seeds": seeds, "cranes": cranes, "crane_ceiling": round(ceiling, 2),
         "best_agvs": best,
         "by_agvs": {str(n): {

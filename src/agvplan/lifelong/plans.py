@@ -20,7 +20,7 @@ def pibt_rollout(tables: DistanceTables, starts: np.ndarray, goals: np.ndarray, 
     slot = tables.slots(goals.astype(np.int64))
     pos = starts.astype(np.int32).copy()
     ori = np.zeros(n, dtype=np.int32)
-    prio = rng.random(n)
+    prio = np.asarray(rng.random(n), dtype=np.float64)
     occ = np.full(nbr.shape[0], -1, dtype=np.int32)
     occ2 = occ.copy()
     fixed = np.zeros(n, dtype=bool)
