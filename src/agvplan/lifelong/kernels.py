@@ -71,9 +71,10 @@ def turn_cost(ori: int, d: int) -> int:
 
 
 @njit(cache=True)
-def _candidates(nbr, dist, slot, pos, ori, keys, i, rotation, out):
+def _candidates(nbr, dist, slot, pos, ori, keys, i, rotation, occ_now, out):
     """Fill ``out`` with agent ``i``'s next cells, best first: distance to its goal, then quarter
-    turns needed (with rotation), then its random key; staying counts as the current facing."""
+    turns needed (with rotation), then free cells before occupied ones (staying in between),
+    then its random key."""
     c = pos[i]
     row = slot[i]
     best = np.empty(5, dtype=np.int64)
@@ -88,9 +89,11 @@ def _candidates(nbr, dist, slot, pos, ori, keys, i, rotation, out):
         if rotation and d < 4:
             t = turn_cost(ori[i], d)
         tie = (keys[i] + d * 7919) % 97
+        if d < 4 and occ_now[m] >= 0:
+            tie += 97  # a free cell before one that another agent must leave
         if d == 4:
-            tie = 50  # staying sits between the random ties of the moves
-        best[k] = (np.int64(dd) * 4 + t) * 128 + tie
+            tie = 96  # staying: after the free moves, before the occupied ones
+        best[k] = (np.int64(dd) * 4 + t) * 256 + tie
         cells[k] = m
         k += 1
     # insertion sort of the k candidates
@@ -108,7 +111,8 @@ def _candidates(nbr, dist, slot, pos, ori, keys, i, rotation, out):
 
 
 @njit(cache=True)
-def pibt_step(nbr, dist, slot, pos, ori, order, fixed, keys, rotation, occ_now, occ_next, nxt):
+def pibt_step(nbr, dist, slot, pos, ori, order, fixed, keys, rotation, occ_now, occ_next, nxt,
+              follow=True):
     """One PIBT step: ``nxt[i]`` = agent ``i``'s next cell.
 
     Parameters
@@ -128,6 +132,11 @@ def pibt_step(nbr, dist, slot, pos, ori, order, fixed, keys, rotation, occ_now, 
         Work arrays filled with ``-1`` on entry and restored to ``-1`` on return.
     nxt : int32[n]
         Output.
+    follow : bool
+        Whether an agent may enter a cell in the step its occupant leaves it. Without (for
+        executors that let a cell be entered only after it was left, as the LoRR kit's default
+        one), an agent that wants an occupied cell stays and pushes the occupant out of the way
+        for the next step.
     """
     n = pos.shape[0]
     for i in range(n):
@@ -140,13 +149,14 @@ def pibt_step(nbr, dist, slot, pos, ori, order, fixed, keys, rotation, occ_now, 
     cand = np.full((n, 5), -1, dtype=np.int32)
     kidx = np.zeros(n, dtype=np.int32)
     stack = np.empty(n, dtype=np.int32)
+    resv = np.full(n, -1, dtype=np.int32)
     for r in range(n):
         root = order[r]
         if nxt[root] != -1:
             continue
         top = 0
         stack[0] = root
-        _candidates(nbr, dist, slot, pos, ori, keys, root, rotation, cand[root])
+        _candidates(nbr, dist, slot, pos, ori, keys, root, rotation, occ_now, cand[root])
         kidx[root] = 0
         child_failed = False
         while top >= 0:
@@ -164,6 +174,20 @@ def pibt_step(nbr, dist, slot, pos, ori, order, fixed, keys, rotation, occ_now, 
                     kidx[a] += 1
                     continue
                 ak = occ_now[u]
+                if not follow and ak != -1 and ak != a:
+                    if nxt[ak] != -1:
+                        kidx[a] += 1
+                        continue
+                    occ_next[pos[a]] = a
+                    nxt[a] = pos[a]
+                    occ_next[u] = a  # the occupant may not stay: it makes way for a's next step
+                    resv[a] = u
+                    top += 1
+                    stack[top] = ak
+                    _candidates(nbr, dist, slot, pos, ori, keys, ak, rotation, occ_now, cand[ak])
+                    kidx[ak] = 0
+                    pushed = True
+                    break
                 if ak != -1 and nxt[ak] == pos[a]:
                     kidx[a] += 1
                     continue
@@ -172,7 +196,7 @@ def pibt_step(nbr, dist, slot, pos, ori, order, fixed, keys, rotation, occ_now, 
                 if ak != -1 and ak != a and nxt[ak] == -1:
                     top += 1
                     stack[top] = ak
-                    _candidates(nbr, dist, slot, pos, ori, keys, ak, rotation, cand[ak])
+                    _candidates(nbr, dist, slot, pos, ori, keys, ak, rotation, occ_now, cand[ak])
                     kidx[ak] = 0
                     pushed = True
                     break
@@ -186,6 +210,8 @@ def pibt_step(nbr, dist, slot, pos, ori, order, fixed, keys, rotation, occ_now, 
                 nxt[a] = pos[a]
                 top -= 1
                 child_failed = True
+                if not follow:
+                    top = -1  # every ancestor already stays
             else:
                 top -= 1
                 child_failed = False
@@ -195,6 +221,8 @@ def pibt_step(nbr, dist, slot, pos, ori, order, fixed, keys, rotation, occ_now, 
     for i in range(n):
         occ_now[pos[i]] = -1
         occ_next[nxt[i]] = -1
+        if resv[i] >= 0:
+            occ_next[resv[i]] = -1
 
 
 @njit(cache=True)

@@ -63,7 +63,8 @@ class Planner:
         self.env: Any = None
         self.rng = np.random.default_rng(0)
         self.prio: np.ndarray | None = None
-        self.extra = 2
+        self.extra = 0
+        self.follow = False
 
     def initialize(self, preprocess_time_limit: int) -> None:
         """Build the move graph and compile the kernels."""
@@ -118,7 +119,7 @@ class Planner:
             order = np.argsort(-prio, kind="stable").astype(np.int32)
             nxt = np.empty(n, dtype=np.int32)
             pibt_step(tables.nbr, tables.table, slot, pos, ori, order, fixed,
-                      self.rng.integers(0, 1 << 30, size=n), True, occ, occ2, nxt)
+                      self.rng.integers(0, 1 << 30, size=n), True, occ, occ2, nxt, self.follow)
             act = np.empty(n, dtype=np.int32)
             rotation_actions(tables.nbr, pos, ori, nxt, act, work)
             ori = np.where(act == 1, (ori + 1) % 4, np.where(act == 2, (ori + 3) % 4, ori)).astype(np.int32)
