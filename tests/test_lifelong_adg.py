@@ -25,7 +25,8 @@ def _instance(seed: int, n_max: int = 12):
         return None
     pick = rng.choice(comp, size=2 * n, replace=False)
     paths = pibt_rollout(tables, pick[:n], pick[n:], 200, rng)
-    model = DelayModel(DelayConfig(minDelay=2, maxDelay=8, pDelay=0.05), n, rng)
+    # LoRR's game example draws 5-20 step delays; here with p = 0.02 per step
+    model = DelayModel(DelayConfig(minDelay=5, maxDelay=20, pDelay=0.02), n, rng)
     delayed = np.array([model.step() for _ in range(4 * len(paths[0]) + 200)])
     return free, paths, delayed
 
