@@ -216,3 +216,18 @@ def test_cli_lifelong_bad_input(tmp_path):
         read_problem(bad)
     res = _run_sub(["lifelong", str(bad), "--set", "lifelong.assigner=nope"])
     assert res.returncode == 2 and "obstacle" in res.stderr
+
+
+def test_rolling_horizon_with_adg_execution_is_valid(shared_data):
+    p = read_problem(shared_data / "lorr/example_problems/maze.domain/maze-example_40.json")
+    p.delay = DelayConfig(seed=2, minDelay=3, maxDelay=9, pDelay=0.05)
+    for rotation in (True, False):
+        opts = LifelongOptions(window=6, replan=3, rotation=rotation, seed=4)
+        run = run_lifelong(p, 120, opts)
+        out = output_json(run)
+        tracks = replay(out, p.free)
+        assert check_tasks(out, tracks) == out["numTaskFinished"] > 0
+        for a, spans in enumerate(run.delay_intervals):
+            for s, e in spans:
+                for t in range(s, min(e, 120)):
+                    assert tracks[a][t] == tracks[a][t + 1]

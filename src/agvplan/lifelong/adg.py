@@ -27,7 +27,7 @@ import numpy as np
 
 from agvplan.errors import InputError
 
-__all__ = ["AdgResult", "execute_adg"]
+__all__ = ["AdgExecutor", "AdgResult", "execute_adg"]
 
 Visit = tuple[int, int]  # (agent, index of the visit in its path)
 
@@ -176,40 +176,75 @@ def _try_switches(g: _Graph, idx: list[int], delayed: np.ndarray) -> int:
     return count
 
 
+class AdgExecutor:
+    """Step-by-step execution of one set of planned paths through their ADG.
+
+    ``step(held)`` advances every agent that may move (``held[a]``: agent ``a`` cannot move this
+    step, e.g. delayed or turning) and returns them; ``cell(a)`` and ``next_cell(a)`` tell where
+    an agent is and where its plan goes next (``-1``: plan done)."""
+
+    def __init__(self, paths: list[list[int]], switchable: bool = False) -> None:
+        if not paths:
+            raise InputError("no paths to execute")
+        vis, arr = zip(*(_visits(list(p)) for p in paths), strict=True)
+        self.g = _Graph(list(vis), list(arr))
+        self.arrive = list(arr)
+        self.idx = [0] * len(paths)
+        self.switchable = switchable
+        self.switches = 0
+
+    def cell(self, a: int) -> int:
+        """Agent ``a``'s current cell."""
+        return self.g.visits[a][self.idx[a]]
+
+    def next_cell(self, a: int) -> int:
+        """The next cell of ``a``'s plan, ``-1`` when it is done."""
+        k = self.idx[a] + 1
+        return self.g.visits[a][k] if k < len(self.g.visits[a]) else -1
+
+    def done(self) -> bool:
+        """Whether every agent has reached the end of its plan."""
+        return all(k == len(v) - 1 for k, v in zip(self.idx, self.g.visits, strict=True))
+
+    def step(self, held: np.ndarray) -> list[int]:
+        """Advance one step; returns the agents that moved."""
+        if self.switchable:
+            self.switches += _try_switches(self.g, self.idx, held)
+        move = sorted(_movers(self.g, self.idx, held))
+        for a in move:
+            self.idx[a] += 1
+        return move
+
+
 def execute_adg(paths: list[list[int]], delayed_at: np.ndarray, switchable: bool = False,
                 max_steps: int | None = None) -> AdgResult:
     """Execute ``paths`` (each agent's planned cells, one per step) with ``delayed_at[t, a]``
     telling whether agent ``a`` is held up at step ``t`` (steps past the array: no delay)."""
-    if not paths:
-        raise InputError("no paths to execute")
+    ex = AdgExecutor(paths, switchable)
     n = len(paths)
-    vis, arr = zip(*(_visits(list(p)) for p in paths), strict=True)
-    g = _Graph(list(vis), list(arr))
-    idx = [0] * n
-    tracks = [[g.visits[a][0]] for a in range(n)]
+    g = ex.g
+    tracks = [[ex.cell(a)] for a in range(n)]
     finish = [0 if len(g.visits[a]) == 1 else -1 for a in range(n)]
-    planned = [arr[a][-1] for a in range(n)]
+    planned = [ex.arrive[a][-1] for a in range(n)]
     res = AdgResult(tracks, finish, planned)
     limit = max_steps if max_steps is not None else 4 * max(len(p) for p in paths) + 10 * n + 100
     none = np.zeros(n, dtype=bool)
     t = 0
     while any(f < 0 for f in finish) and t < limit:
         d = delayed_at[t] if t < delayed_at.shape[0] else none
-        if switchable:
-            res.switches += _try_switches(g, idx, d)
-        move = _movers(g, idx, d)
+        move = ex.step(d)
         if not move and not d.any():
             res.deadlocks += 1
             break
         for a in move:
-            idx[a] += 1
-            if idx[a] == len(g.visits[a]) - 1:
+            if ex.idx[a] == len(g.visits[a]) - 1:
                 finish[a] = t + 1
-        cells = [g.visits[a][idx[a]] for a in range(n)]
+        cells = [ex.cell(a) for a in range(n)]
         res.collisions += len(cells) - len(set(cells))
         for a in range(n):
             tracks[a].append(cells[a])
         t += 1
     res.steps = t
+    res.switches = ex.switches
     res.total_delay = sum((f if f >= 0 else t) - p for f, p in zip(finish, planned, strict=True))
     return res

@@ -24,10 +24,12 @@ import numpy as np
 from pydantic import Field
 
 from agvplan.errors import InputError
+from agvplan.lifelong.adg import AdgExecutor
 from agvplan.lifelong.assign import ASSIGNERS, assign_tasks
 from agvplan.lifelong.delays import DelayModel
 from agvplan.lifelong.distances import DistanceTables
 from agvplan.lifelong.kernels import neighbour_table, pibt_step, rotation_actions
+from agvplan.lifelong.plans import pibt_rollout
 from agvplan.lifelong.problem import LorrProblem
 from agvplan.options import Options
 
@@ -43,6 +45,9 @@ class LifelongOptions(Options):
     seed: int = Field(0, ge=0, description="seed of the run's random generator")
     reassign: bool = Field(True, description="re-run the assigner over agents not yet started")
     max_tasks: int = Field(0, ge=0, description="matching: most candidate tasks per call (0 all)")
+    window: int = Field(1, ge=1, description="rolling horizon: steps planned per call (1: PIBT every step)")
+    replan: int = Field(1, ge=1, description="re-plan every this many steps (and on events)")
+    switchable: bool = Field(True, description="window > 1: ADG execution with switchable order")
 
 
 @dataclass
@@ -100,6 +105,11 @@ class _Engine:
         self.work = np.full(cells, -1, dtype=np.int32)
         self.lengths: dict[int, int] = {}
         self.need_assign = True
+        self.adg: AdgExecutor | None = None
+        self.need_assign_event = True
+        self.was_delayed = np.zeros(n, dtype=bool)
+        self.since = 0
+        self.event = True
 
     # ------------------------------------------------------------------ tasks
     def reveal(self, t: int) -> None:
@@ -112,6 +122,7 @@ class _Engine:
             r.open_ids.append(k)
             r.next_task += 1
             self.need_assign = True
+            self.need_assign_event = True
 
     def _length(self, k: int) -> int:
         if k not in self.lengths:
@@ -158,6 +169,7 @@ class _Engine:
             task.next_idx += 1
             r.events.append([t, a, task.id, task.next_idx])
             self.prio[a] = 0.0
+            self.event = True
             if task.next_idx == len(task.errands):
                 task.done_at = t
                 r.finished += 1
@@ -176,6 +188,9 @@ class _Engine:
         goals = self.goals()
         slot = self.tables.slots(goals)
         fixed = self.delays.step() if self.delays is not None else np.zeros(n, dtype=bool)
+        if self.o.window > 1:
+            self._step_window(t, goals, fixed)
+            return
         self.prio[goals >= 0] += 1.0
         order = np.argsort(-(self.prio + self.rng.random(n) * 0.5), kind="stable").astype(np.int32)
         keys = self.rng.integers(0, 1 << 30, size=n)
@@ -199,6 +214,47 @@ class _Engine:
             r.actions[a].append(x)
         r.pos = nxt
         r.steps = t + 1
+        self.progress(t + 1)
+
+
+    def _step_window(self, t: int, goals: np.ndarray, delayed: np.ndarray) -> None:
+        """Rolling horizon: a PIBT plan of ``window`` steps, re-planned every ``replan`` steps and
+        on events (an errand reached, a task revealed, a delay starting), executed through its
+        ADG (:mod:`agvplan.lifelong.adg`); with rotation an agent first turns toward its next
+        cell, which holds it like a delay."""
+        r = self.run
+        n = self.p.team_size
+        if self.need_assign_event or self.event or self.adg is None or self.since >= self.o.replan \
+                or bool((delayed & ~self.was_delayed).any()) or self.adg.done():
+            paths = pibt_rollout(self.tables, r.pos, goals, self.o.window, self.rng, stop_when_done=False)
+            self.adg = AdgExecutor(paths, self.o.switchable)
+            self.since = 0
+            self.event = self.need_assign_event = False
+        self.was_delayed = delayed.copy()
+        act = np.full(n, 3 if self.o.rotation else 4, dtype=np.int32)
+        held = delayed.copy()
+        nxt = [self.adg.next_cell(a) for a in range(n)]
+        if self.o.rotation:
+            for a in range(n):
+                if nxt[a] < 0 or delayed[a]:
+                    continue
+                d = int(np.flatnonzero(self.nbr[r.pos[a]] == nxt[a])[0])
+                if d != r.ori[a]:
+                    held[a] = True
+                    act[a] = 1 if (d - r.ori[a]) % 4 != 3 else 2
+                    r.ori[a] = (r.ori[a] + (1 if act[a] == 1 else 3)) % 4
+        moved = self.adg.step(held)
+        new = r.pos.copy()
+        for a in moved:
+            d = int(np.flatnonzero(self.nbr[r.pos[a]] == nxt[a])[0])
+            act[a] = 0 if self.o.rotation else d
+            new[a] = nxt[a]
+        r.cost += int(np.count_nonzero(act != (3 if self.o.rotation else 4)))
+        for a, x in enumerate(act.tolist()):
+            r.actions[a].append(x)
+        r.pos = new
+        r.steps = t + 1
+        self.since += 1
         self.progress(t + 1)
 
 
