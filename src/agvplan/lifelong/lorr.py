@@ -13,7 +13,8 @@ plan graph, so the plan only needs to be conflict-free in unit steps.
 The planner rolls PIBT forward (MAPF_T turns, :mod:`agvplan.lifelong.kernels`) from the states the
 executor predicts, for a window a little longer than what the executor stages, advancing each
 agent to its task's next errand when it reaches one, and stops early when its time budget is
-spent. The scheduler runs the min-cost matching assigner over agents that have not opened a task and
+spent. ``hold_delayed`` (off: not better on the examples) keeps the agents the simulator holds in
+a delay in place for the first ``hold_steps`` steps of the rollout. The scheduler runs the min-cost matching assigner over agents that have not opened a task and
 are not about to (``guard`` steps from its first errand: the kit applies a schedule one planning
 period after it was asked for, and refuses to take an opened task away).
 """
@@ -65,6 +66,8 @@ class Planner:
         self.prio: np.ndarray | None = None
         self.extra = 0
         self.follow = False
+        self.hold_delayed = False
+        self.hold_steps = 2
 
     def initialize(self, preprocess_time_limit: int) -> None:
         """Build the move graph and compile the kernels."""
@@ -110,8 +113,13 @@ class Planner:
         occ = np.full(tables.nbr.shape[0], -1, dtype=np.int32)
         occ2, work = occ.copy(), occ.copy()
         fixed = np.zeros(n, dtype=bool)
+        if self.hold_delayed:
+            # agents the simulator holds in a delay now keep their cells in the whole rollout
+            fixed = np.array([bool(s.delay.inDelay) for s in env.system_states], dtype=bool)
         actions: list[list[int]] = [[] for _ in range(n)]
-        for _ in range(self._window()):
+        for step in range(self._window()):
+            if step == self.hold_steps:
+                fixed = np.zeros(n, dtype=bool)
             goals = np.array([e[s] if s < len(e) else -1 for e, s in zip(errands, step_of, strict=True)],
                              dtype=np.int64)
             slot = tables.slots(goals)
