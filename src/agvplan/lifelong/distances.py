@@ -6,7 +6,7 @@ from collections import OrderedDict
 
 import numpy as np
 
-from agvplan.lifelong.kernels import UNREACHED, bfs_distances
+from agvplan.lifelong.kernels import bfs_distances
 
 __all__ = ["DistanceTables"]
 
@@ -65,10 +65,3 @@ class DistanceTables:
         s = self.slot(goal)
         return int(self.table[s, source])
 
-
-def path_length(tables: DistanceTables, cells: list[int]) -> int:
-    """Steps along ``cells`` visited in order."""
-    total = 0
-    for a, b in zip(cells, cells[1:], strict=False):
-        total += min(tables.distance(a, b), int(UNREACHED))
-    return total
