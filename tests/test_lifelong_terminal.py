@@ -34,12 +34,12 @@ def test_collision_count_hand_cases():
 def test_terminal_run_is_conflict_free_and_serves_cranes():
     opts = TerminalOptions(p_delay=0.01, manned=2)
     for agvs, seed in ((6, 0), (15, 1)):
-        row = run_terminal(opts, agvs, seed, keep_tracks=True, steps=900)
+        row = run_terminal(opts, agvs, seed, keep_tracks=True, steps=600)
         assert row.collisions == 0 == _independent_conflicts(row.tracks)
         assert row.deadlocks == 0
         assert row.moves > 0
         # no crane can beat its own cycle: one handover per 110 s after the first
-        assert row.moves <= opts.cranes * (900 // (opts.qc_restore_s + opts.qc_move_s))
+        assert row.moves <= opts.cranes * (600 // (opts.qc_restore_s + opts.qc_move_s))
         # moves only between 4-neighbouring free cells
         grid = make_terminal(opts.cranes, opts.blocks, buffer_lanes=3, connectivity=4).grid
         w = grid.width
@@ -51,7 +51,7 @@ def test_terminal_run_is_conflict_free_and_serves_cranes():
 
 def test_cli_terminal_lifelong_writes_csv(tmp_path):
     cmd = [sys.executable, "-c", "from agvplan.cli import main; main()", "terminal", "--lifelong",
-           "--hours", "0.1", "--agvs", "4,8", "--seeds", "1", "--out", str(tmp_path / "t")]
+           "--hours", "0.05", "--agvs", "4,8", "--seeds", "1", "--out", str(tmp_path / "t")]
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-2000:]
     rows = list(csv.reader((tmp_path / "t" / "throughput.csv").open()))

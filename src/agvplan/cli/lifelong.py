@@ -75,6 +75,9 @@ def lifelong_command(
                f"{prob.team_size} agents ({opts.assigner}, rotation {'on' if opts.rotation else 'off'}), "
                f"sum of costs {run.cost}")
     typer.echo(f"wrote {target}")
+    if run.interrupted:
+        typer.echo(f"stopped after {run.steps} steps; output.json holds them", err=True)
+        raise typer.Exit(130)
 
 
 def terminal_lifelong(hours: float, agvs: str, out: Path, seeds: int, cranes: int, blocks: int,

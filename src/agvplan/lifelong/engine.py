@@ -80,6 +80,7 @@ class LifelongRun:
     steps: int = 0
     delay_intervals: list[list[list[int]]] = field(default_factory=list)
     next_task: int = 0
+    interrupted: bool = False
 
 
 class _Engine:
@@ -260,14 +261,21 @@ class _Engine:
 
 def run_lifelong(problem: LorrProblem, steps: int, opts: LifelongOptions | None = None,
                  on_step: Callable[[int], None] | None = None) -> LifelongRun:
-    """Simulate ``steps`` unit steps of ``problem``; ``on_step(t)`` is called after each."""
+    """Simulate ``steps`` unit steps of ``problem``; ``on_step(t)`` is called after each. On
+    Ctrl-C the run stops after its last whole step and is returned with ``interrupted`` set."""
     if steps < 1:
         raise InputError(f"steps must be at least 1, got {steps}")
     eng = _Engine(problem, opts or LifelongOptions())
-    for t in range(steps):
-        eng.step(t)
-        if on_step is not None:
-            on_step(t + 1)
+    try:
+        for t in range(steps):
+            eng.step(t)
+            if on_step is not None:
+                on_step(t + 1)
+    except KeyboardInterrupt:
+        eng.run.interrupted = True
+        n = eng.run.steps
+        eng.run.actions = [a[:n] for a in eng.run.actions]
+        eng.run.events = [e for e in eng.run.events if e[0] <= n]
     if eng.delays is not None:
         eng.run.delay_intervals = eng.delays.intervals
     return eng.run
