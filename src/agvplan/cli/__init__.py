@@ -62,7 +62,7 @@ def _root(
     local planning, multi-AGV time windows."""
 
 
-_MODULES = ("core", "demo", "paper", "dynamic", "fleet", "bench")
+_MODULES = ("core", "demo", "paper", "dynamic", "fleet", "bench", "lifelong")
 
 
 def _register_all() -> None:
