@@ -1,0 +1,310 @@
+"""Prioritized fleet planning on a roadmap with travel time = length / speed (issue 14).
+
+Each AGV has a start, goals visited in order (service seconds at each) and a release time; its
+goals and start are node ids or station ids. AGVs are planned one after another (prioritized
+planning, as ITW does on grids) with :func:`~agvplan.roadmap.sipp.sipp_route` against the
+reservations of those planned before; the starts of AGVs not yet planned are reserved for ever
+so that nobody plans through a parked vehicle.
+
+The schedule JSON has the grid schedule's keys ``map, connectivity, method, agents, metrics``
+(``connectivity`` is ``null``) plus ``time_model: "length"`` and ``tick`` (seconds); an agent's
+``path`` lists its stays ``[node id, arrival tick, departure tick or null]``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from agvplan.errors import InputError
+from agvplan.io.atomic import atomic_write_text
+from agvplan.roadmap.graph import Roadmap
+from agvplan.roadmap.search import INF_TICKS, TimedGraph, astar_route, ticks_to, timed_graph
+from agvplan.roadmap.sipp import NodeReservations, Visit, sipp_route
+
+__all__ = ["RoadMission", "RoadAgentPlan", "RoadFleetResult", "plan_roadmap_fleet"]
+
+
+@dataclass
+class RoadMission:
+    """One AGV: ``goals`` (node or station ids) visited in order, ``services[i]`` seconds at goal
+    ``i``, parked at the last; released (may leave its start) at ``release`` seconds."""
+
+    id: str
+    start: str
+    goals: list[str]
+    services: list[float] = field(default_factory=list)
+    release: float = 0.0
+    speed: float | None = None
+    vehicle_type: str | None = None
+
+
+@dataclass
+class RoadAgentPlan:
+    """The plan of one AGV: stays, the move durations out of them, and which stay ends goal ``i``."""
+
+    mission: RoadMission
+    visits: list[Visit] = field(default_factory=list)
+    durations: list[int] = field(default_factory=list)
+    goal_visits: list[int] = field(default_factory=list)
+    status: str = "failed"
+
+    @property
+    def solved(self) -> bool:
+        return self.status == "solved"
+
+    @property
+    def cost(self) -> int:
+        return self.visits[self.goal_visits[-1]].arrive if self.solved else 0
+
+
+@dataclass
+class RoadFleetResult:
+    """A fleet plan on a roadmap (see the module docstring for its JSON)."""
+
+    roadmap: Roadmap
+    agents: list[RoadAgentPlan]
+    tick: float
+    lower_bounds: list[int]
+    planning_time_s: float = 0.0
+    map_ref: str = ""
+    method: str = "sipp"
+
+    @property
+    def solved(self) -> bool:
+        return all(a.solved for a in self.agents)
+
+    def metrics(self) -> dict[str, Any]:
+        done = [a for a in self.agents if a.solved]
+        makespan = max((a.cost for a in done), default=0)
+        return {
+            "solved": self.solved,
+            "n_agents": len(self.agents),
+            "n_solved": len(done),
+            "makespan": makespan,
+            "makespan_s": round(makespan * self.tick, 6),
+            "sum_of_costs": sum(a.cost for a in done),
+            "sum_of_costs_lower_bound": int(sum(self.lower_bounds)),
+            "total_wait": sum(a.cost - sum(a.durations) for a in done),
+            "conflicts_resolved": {},
+            "planning_time_s": round(self.planning_time_s, 6),
+        }
+
+    def to_dict(self) -> dict[str, Any]:
+        nid = [n.id for n in self.roadmap.nodes]
+        agents = []
+        for a in self.agents:
+            m = a.mission
+            d: dict[str, Any] = {
+                "id": m.id,
+                "start": m.start,
+                "goal": m.goals[-1],
+                "path": [[nid[v.node], v.arrive, v.depart] for v in a.visits],
+            }
+            if len(m.goals) > 1:
+                d["goals"] = list(m.goals)
+                d["arrivals"] = [a.visits[k].arrive for k in a.goal_visits]
+            if not a.solved:
+                d["status"] = a.status
+            agents.append(d)
+        return {
+            "map": self.map_ref or self.roadmap.name,
+            "connectivity": None,
+            "method": self.method,
+            "time_model": "length",
+            "tick": self.tick,
+            "agents": agents,
+            "metrics": self.metrics(),
+        }
+
+    def write_json(self, path: str | Path) -> None:
+        atomic_write_text(path, json.dumps(self.to_dict(), indent=1) + "\n")
+
+
+def _check_missions(roadmap: Roadmap, missions: list[RoadMission]) -> list[tuple[int, list[int]]]:
+    """Resolve places to node indices; distinct ids, starts and final goals (else InputError)."""
+    if not missions:
+        raise InputError("the fleet has no AGVs")
+    out: list[tuple[int, list[int]]] = []
+    seen_id: set[str] = set()
+    seen_start: dict[int, str] = {}
+    seen_goal: dict[int, str] = {}
+    for m in missions:
+        if m.id in seen_id:
+            raise InputError(f"duplicate AGV id {m.id!r}")
+        seen_id.add(m.id)
+        if not m.goals:
+            raise InputError(f"AGV {m.id} has no goal")
+        if not m.services:
+            m.services = [0.0] * len(m.goals)
+        if len(m.services) != len(m.goals) or any(s < 0 for s in m.services) or m.release < 0:
+            raise InputError(f"AGV {m.id}: one non-negative service per goal and release >= 0 expected")
+        roadmap.check_vehicle_type(m.vehicle_type)
+        s = roadmap.index(roadmap.resolve(m.start, f"AGV {m.id} start"))
+        goals = [roadmap.index(roadmap.resolve(g, f"AGV {m.id} goal {i}")) for i, g in enumerate(m.goals)]
+        for what, key, seen in (("start", s, seen_start), ("final goal", goals[-1], seen_goal)):
+            if key in seen:
+                raise InputError(
+                    f"AGVs {seen[key]!r} and {m.id!r} have the same {what} {roadmap.nodes[key].id!r}"
+                )
+            seen[key] = m.id
+        out.append((s, goals))
+    return out
+
+
+def _plan_one(
+    graph: TimedGraph, res: NodeReservations, start: int, goals: list[int], release: int,
+    services: list[int], dist: list[list[int]],
+) -> RoadAgentPlan | None:
+    """Legs of one AGV in turn (each SIPP from where the last one ended); ``None`` if one fails."""
+    visits = [Visit(start, 0)]
+    durations: list[int] = []
+    goal_visits: list[int] = []
+    t0 = release
+    for i, g in enumerate(goals):
+        final = i == len(goals) - 1
+        leg = sipp_route(graph, res, visits[-1].node, t0, g, dist[i], service=services[i], final=final)
+        if leg is None:
+            return None
+        lv, ld = leg
+        if len(lv) > 1:
+            visits[-1].depart = lv[0].depart
+            visits += lv[1:]
+            durations += ld
+        goal_visits.append(len(visits) - 1)
+        t0 = visits[-1].arrive + services[i]
+    plan = RoadAgentPlan(RoadMission("", "", []), visits, durations, goal_visits, "solved")
+    return plan
+
+
+def plan_roadmap_fleet(
+    roadmap: Roadmap,
+    missions: list[RoadMission],
+    *,
+    tick: float = 0.1,
+    speed: float = 1.0,
+    vehicle_type: str | None = None,
+    map_ref: str = "",
+    restarts: int = 30,
+) -> RoadFleetResult:
+    """Plan every AGV on ``roadmap`` (prioritized SIPP; see the module docstring).
+
+    Parameters
+    ----------
+    tick : float
+        Seconds per tick of the discrete time model.
+    speed : float
+        Default vehicle speed (m/s) for missions without their own.
+    vehicle_type : str, optional
+        Default vehicle type for missions without their own (``None``: every edge).
+    restarts : int
+        Prioritized passes at most: after a pass in which an AGV failed, the AGVs parked on its
+        fastest route move before it (else it moves first); the best pass is kept.
+
+    Raises
+    ------
+    InputError
+        Unknown place or vehicle type, duplicate starts or final goals, or a goal that cannot be
+        reached at all on the roadmap (an unreachable station).
+    """
+    t_start = time.perf_counter()
+    resolved = _check_missions(roadmap, missions)
+    graphs: dict[tuple[float, str | None], TimedGraph] = {}
+    prepared = []
+    for m, (s, goals) in zip(missions, resolved, strict=True):
+        key = (m.speed or speed, m.vehicle_type or vehicle_type)
+        if key not in graphs:
+            graphs[key] = timed_graph(roadmap, speed=key[0], tick=tick, vehicle_type=key[1])
+        prepared.append(_prepare(roadmap, graphs[key], m, s, goals, tick))
+    order = list(range(len(missions)))
+    best: list[RoadAgentPlan] | None = None
+    for _ in range(max(1, restarts)):
+        agents, failed = _plan_in_order(roadmap, missions, prepared, order)
+        if best is None or _score(agents) < _score(best):
+            best = agents
+        if failed is None:
+            break
+        order = _boost(order, failed, prepared)
+    assert best is not None
+    bounds = [p.bound for p in prepared]
+    return RoadFleetResult(roadmap, best, tick, bounds, time.perf_counter() - t_start, map_ref)
+
+
+@dataclass
+class _Prepared:
+    graph: TimedGraph
+    start: int
+    goals: list[int]
+    services: list[int]
+    release: int
+    dist: list[list[int]]
+    bound: int
+    route_nodes: set[int]
+
+
+def _prepare(
+    roadmap: Roadmap, graph: TimedGraph, m: RoadMission, s: int, goals: list[int], tick: float
+) -> _Prepared:
+    """Static distances, the lower bound and the nodes of the fastest route; unreachable goal ->
+    :class:`InputError`."""
+    dist = [ticks_to(graph, g) for g in goals]
+    here, route = s, {s}
+    for i, g in enumerate(goals):
+        if dist[i][here] >= INF_TICKS:
+            raise InputError(
+                f"AGV {m.id}: goal {m.goals[i]!r} cannot be reached from "
+                f"{roadmap.nodes[here].id!r} on roadmap {roadmap.name!r}"
+            )
+        found = astar_route(graph, here, g)
+        route |= set(found[0]) if found else set()
+        here = g
+    services = [math.ceil(sv / tick - 1e-9) for sv in m.services]
+    release = math.ceil(m.release / tick - 1e-9)
+    legs = sum(dist[i][a] for i, a in enumerate([s, *goals[:-1]]))
+    return _Prepared(graph, s, goals, services, release, dist,
+                     release + sum(services[:-1]) + legs, route)
+
+
+def _plan_in_order(
+    roadmap: Roadmap, missions: list[RoadMission], prepared: list[_Prepared], order: list[int]
+) -> tuple[list[RoadAgentPlan], int | None]:
+    """One prioritized pass; returns the plans (in mission order) and the first failed AGV."""
+    res = NodeReservations(roadmap.n_nodes)
+    for k, p in enumerate(prepared):
+        res.add(p.start, 0, INF_TICKS, k)
+    plans: dict[int, RoadAgentPlan] = {}
+    first_failed = None
+    for k in order:
+        p, m = prepared[k], missions[k]
+        res.remove_owner(k)
+        plan = _plan_one(p.graph, res, p.start, p.goals, p.release, p.services, p.dist)
+        if plan is None:
+            res.add(p.start, 0, INF_TICKS, k)  # a failed AGV stays parked at its start
+            plans[k] = RoadAgentPlan(m, [Visit(p.start, 0)], [], [], "failed")
+            first_failed = k if first_failed is None else first_failed
+            continue
+        plan.mission = m
+        res.reserve_visits(plan.visits, [*plan.durations, 0], k)
+        plans[k] = plan
+    return [plans[k] for k in range(len(missions))], first_failed
+
+
+def _score(agents: list[RoadAgentPlan]) -> tuple[int, int]:
+    return (-sum(a.solved for a in agents), sum(a.cost for a in agents))
+
+
+def _boost(order: list[int], failed: int, prepared: list[_Prepared]) -> list[int]:
+    """Next priority order: the AGVs parked on the failed one's fastest route go just before it,
+    and it goes before the first earlier AGV that parks on that route; else it goes first."""
+    pos = order.index(failed)
+    route = prepared[failed].route_nodes
+    blockers = [k for k in order[pos + 1:] if prepared[k].start in route]
+    parkers = [i for i, k in enumerate(order[:pos]) if prepared[k].goals[-1] in route]
+    rest = [k for k in order if k not in blockers and k != failed]
+    at = min(parkers, default=0) if parkers or not blockers else pos
+    at = min(at, len(rest))
+    return rest[:at] + blockers + [failed] + rest[at:]
