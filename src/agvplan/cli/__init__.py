@@ -28,7 +28,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-_MODULES = ("core", "demo", "paper", "dynamic", "fleet", "bench")
+_MODULES = ("core", "demo", "paper", "dynamic", "fleet", "bench", "vda5050")
 
 
 def _register_all() -> None:
