@@ -148,7 +148,8 @@ def offline_messages(factory: OrderFactory, tick: float) -> list[tuple[str, str,
                 sent, update = last, update + 1
     events.sort(key=lambda e: (e[0], e[1]))
     out = []
+    renumber = Header(factory.header.manufacturer)
     for _, _, serial, msg in events:  # header ids in send order per vehicle
-        msg.update(factory.header(serial, "order", None) | {"timestamp": msg["timestamp"]})
+        msg.update(renumber(serial, "order", None) | {"timestamp": msg["timestamp"]})
         out.append((serial, "order", msg))
     return out

@@ -85,7 +85,9 @@ def runs_from_result(result: RoadFleetResult) -> list[AgvRun]:
 
 def _grid_run(agent: dict[str, Any]) -> AgvRun:
     path = [tuple(c) for c in agent["path"]]
-    nodes, arrive, depart = [], [], []
+    nodes: list[str] = []
+    arrive: list[int] = []
+    depart: list[int | None] = []
     for t, c in enumerate(path):
         if nodes and nodes[-1] == grid_node_id(*c):
             depart[-1] = t

@@ -35,7 +35,7 @@ TOPICS = ("order", "instantActions", "state", "connection")
 def topic_of(msg: Any) -> str:
     """The topic a bare message belongs to, judged by its keys."""
     if isinstance(msg, dict):
-        if "nodes" in msg and "edges" in msg and "orderUpdateId" in msg and "lastNodeId" not in msg:
+        if "nodes" in msg and "edges" in msg and "lastNodeId" not in msg:
             return "order"
         if "actions" in msg and "orderId" not in msg:
             return "instantActions"

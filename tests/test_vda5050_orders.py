@@ -1,0 +1,154 @@
+"""VDA 5050 orders from schedules: schema + semantic validity over random schedules, the base
+release rule checked from the schedule itself, and the validator catching broken messages."""
+
+from __future__ import annotations
+
+import copy
+import json
+from datetime import datetime
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from agvplan.cli import main
+from agvplan.grid import GridMap
+from agvplan.roadmap import roadmap_from_grid
+from agvplan.roadmap.fleet import RoadMission, plan_roadmap_fleet
+from agvplan.vda5050.orders import Header, OrderFactory, offline_messages
+from agvplan.vda5050.plan import runs_from_schedule
+from agvplan.vda5050.validate import Validator
+
+
+def random_plan(seed: int, n_agents: int, tick: float):
+    rng = np.random.default_rng(seed)
+    blocked = rng.random((7, 9)) < 0.15
+    rm = roadmap_from_grid(GridMap(blocked, "p", connectivity=int(rng.choice([4, 8]))), 2.0)
+    from agvplan.roadmap.search import INF_TICKS, ticks_to, timed_graph
+
+    graph = timed_graph(rm, speed=1.0, tick=1.0)
+    ids: list[str] = []
+    for root in range(rm.n_nodes):  # the largest component (grid moves are symmetric)
+        dist = ticks_to(graph, root)
+        comp = [n.id for i, n in enumerate(rm.nodes) if dist[i] < INF_TICKS]
+        ids = comp if len(comp) > len(ids) else ids
+        if len(ids) > rm.n_nodes // 2:
+            break
+    n_agents = min(n_agents, len(ids) // 3)
+    perm = rng.permutation(len(ids))
+    missions = [RoadMission(f"agv{k}", ids[perm[k]], [ids[perm[n_agents + 2 * k]], ids[perm[n_agents + 2 * k + 1]]],
+                            [float(rng.integers(0, 2)), 0.0]) for k in range(n_agents)]
+    return rm, plan_roadmap_fleet(rm, missions, tick=tick, speed=1.5)
+
+
+def released_at(messages, tick):
+    """(serial, orderId, sequenceId) -> plan tick at which that node first came into the base."""
+    t0 = datetime.fromisoformat("2026-01-01T00:00:00+00:00").timestamp()
+    out = {}
+    for serial, _, m in messages:
+        t = round((datetime.fromisoformat(m["timestamp"].replace("Z", "+00:00")).timestamp() - t0) / tick)
+        for n in m["nodes"]:
+            if n["released"]:
+                out.setdefault((serial, m["orderId"], n["sequenceId"]), t)
+    return out
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 5), tick=st.sampled_from([0.1, 0.5, 1.0]))
+def test_random_schedules_give_valid_orders_released_in_plan_order(seed, n, tick):
+    rm, res = random_plan(seed, n, tick)
+    doc = json.loads(json.dumps(res.to_dict()))
+    runs = runs_from_schedule(doc)
+    factory = OrderFactory(rm, runs, Header("agvplan"), "p", 1.5)
+    messages = offline_messages(factory, tick)
+    v = Validator()
+    for _, topic, m in messages:
+        v.check(m, topic)
+    assert v.violations == []
+    # one order (orderId) per mission of every solved AGV
+    ids = {m["orderId"] for _, _, m in messages}
+    assert len(ids) == sum(len(a.get("goals", [1])) for a in doc["agents"] if "status" not in a)
+    # independent base rule: a stay is released only after every earlier holder of its node left
+    rel = released_at(messages, tick)
+    holds = []  # (node, enter, leave, agent, order id, sequence id)
+    for a in doc["agents"]:
+        if "status" in a:
+            continue
+        path, arrivals = a["path"], a.get("arrivals", [a["path"][-1][1]])
+        enter, m, first = -1, 0, 0
+        for k, (node, _, dep) in enumerate(path):
+            leave = path[k + 1][1] if k + 1 < len(path) else float("inf")
+            holds.append((node, enter, leave, a["id"], f"{a['id']}-m{m}", 2 * (k - first)))
+            if m < len(arrivals) and path[k][1] == arrivals[m] and k + 1 < len(path):
+                m, first = m + 1, k
+                holds.append((node, enter, leave, a["id"], f"{a['id']}-m{m}", 0))
+            enter = dep if dep is not None else enter
+    for node, enter, _, agent, oid, seq in holds:
+        t = rel.get((agent, oid, seq))
+        if t is None or seq == 0:
+            continue
+        for node2, enter2, leave2, agent2, _, _ in holds:
+            if node2 == node and agent2 != agent and enter2 < enter:
+                assert leave2 <= t, (agent, node, t, agent2, leave2)
+
+
+def test_validator_catches_broken_orders():
+    rm, res = random_plan(3, 3, 0.5)
+    factory = OrderFactory(rm, runs_from_schedule(res.to_dict()), Header("agvplan"), "p", 1.5)
+    msgs = [m for _, _, m in offline_messages(factory, 0.5)]
+    first = next(m for m in msgs if len(m["nodes"]) > 2)
+
+    def errors(mutate, stream=None):
+        v = Validator()
+        for m in stream or []:
+            v.check(m)
+        bad = copy.deepcopy(first)
+        mutate(bad)
+        return v.check(bad)
+
+    assert errors(lambda m: None) == []
+    assert any("edges for" in e for e in errors(lambda m: m["edges"].pop()))
+    assert any("sequenceId" in e for e in errors(lambda m: m["nodes"][1].update(sequenceId=3)))
+    assert any("prefix" in e for e in errors(lambda m: m["nodes"][1].update(released=False)))
+    assert any("schema" in e for e in errors(lambda m: m.pop("orderUpdateId")))
+    assert any("schema" in e for e in errors(lambda m: m["nodes"][0].update(released="yes")))
+    # an update that does not stitch on the last base node, or does not raise orderUpdateId
+    upd = copy.deepcopy(first)
+    upd["headerId"] += 1
+    upd["nodes"] = upd["nodes"][1:]
+    upd["edges"] = upd["edges"][1:]
+    v = Validator()
+    v.check(first)
+    assert any("stitch" in e or "orderUpdateId" in e for e in v.check(upd))
+
+
+def test_export_and_validate_commands(tmp_path, capsys):
+    rm, res = random_plan(5, 4, 0.5)
+    grid_map = tmp_path / "p.map"
+    sched = tmp_path / "schedule.json"
+    doc = res.to_dict()
+    # the schedule names a grid map: write it so that export can rebuild the roadmap
+    rng = np.random.default_rng(5)
+    blocked = rng.random((7, 9)) < 0.15
+    grid_map.write_text("type octile\nheight 7\nwidth 9\nmap\n" + "\n".join(
+        "".join("@" if b else "." for b in row) for row in blocked) + "\n")
+    doc["map"] = "p.map"
+    sched.write_text(json.dumps(doc))
+    with pytest.raises(SystemExit) as exc:
+        main(["vda5050", "export", str(sched), "--out", str(tmp_path / "orders"), "--cell-size", "2"])
+    assert exc.value.code == 0
+    with pytest.raises(SystemExit) as exc:
+        main(["vda5050", "validate", str(tmp_path / "orders")])
+    assert exc.value.code == 0
+    assert ", 0 violations" in capsys.readouterr().out
+    bad = next((tmp_path / "orders").rglob("0000-order.json"))
+    m = json.loads(bad.read_text())
+    m["nodes"][0]["sequenceId"] = 1
+    bad.write_text(json.dumps(m))
+    with pytest.raises(SystemExit) as exc:
+        main(["vda5050", "validate", str(bad)])
+    assert exc.value.code == 1
+    with pytest.raises(SystemExit) as exc:
+        main(["vda5050", "validate", str(tmp_path / "missing")])
+    assert exc.value.code == 2
