@@ -158,27 +158,44 @@ def _check_missions(roadmap: Roadmap, missions: list[RoadMission]) -> list[tuple
 
 def _plan_one(
     graph: TimedGraph, res: NodeReservations, start: int, goals: list[int], release: int,
-    services: list[int], dist: list[list[int]],
+    services: list[int], dist: list[list[int]], retries: int = 8,
 ) -> RoadAgentPlan | None:
-    """Legs of one AGV in turn (each SIPP from where the last one ended); ``None`` if one fails."""
+    """Legs of one AGV in turn (each SIPP from where the last one ended); ``None`` if one fails.
+
+    When a leg fails, the leg before it is planned again with a longer stay at its goal
+    (``not_before`` 4, 8, 16, ... ticks after its arrival), ``retries`` times at most."""
+    legs: list[tuple[list[Visit], list[int], int]] = []  # visits, durations, departure tick
+    extra, tries = [0] * len(goals), [0] * len(goals)
+    i = 0
+    while i < len(goals):
+        here, t0 = (start, release) if i == 0 else (legs[-1][0][-1].node, legs[-1][2])
+        leg = sipp_route(graph, res, here, t0, goals[i], dist[i], service=services[i],
+                         final=i == len(goals) - 1, not_before=extra[i])
+        if leg is None:
+            if i == 0:
+                return None
+            i -= 1
+            prev = legs.pop()
+            tries[i] += 1
+            if tries[i] > retries:
+                return None
+            extra[i] = prev[0][-1].arrive + (2 << tries[i])
+            extra[i + 1:] = [0] * (len(goals) - i - 1)
+            tries[i + 1:] = [0] * (len(goals) - i - 1)
+            continue
+        lv, ld = leg
+        legs.append((lv, ld, max(lv[-1].arrive, extra[i]) + services[i]))
+        i += 1
     visits = [Visit(start, 0)]
     durations: list[int] = []
     goal_visits: list[int] = []
-    t0 = release
-    for i, g in enumerate(goals):
-        final = i == len(goals) - 1
-        leg = sipp_route(graph, res, visits[-1].node, t0, g, dist[i], service=services[i], final=final)
-        if leg is None:
-            return None
-        lv, ld = leg
+    for lv, ld, _ in legs:
         if len(lv) > 1:
             visits[-1].depart = lv[0].depart
-            visits += lv[1:]
+            visits += [Visit(v.node, v.arrive, v.depart) for v in lv[1:]]
             durations += ld
         goal_visits.append(len(visits) - 1)
-        t0 = visits[-1].arrive + services[i]
-    plan = RoadAgentPlan(RoadMission("", "", []), visits, durations, goal_visits, "solved")
-    return plan
+    return RoadAgentPlan(RoadMission("", "", []), visits, durations, goal_visits, "solved")
 
 
 def plan_roadmap_fleet(

@@ -90,13 +90,15 @@ def sipp_route(
     *,
     service: int = 0,
     final: bool = True,
+    not_before: int = 0,
     max_expansions: int = 200_000,
 ) -> tuple[list[Visit], list[int]] | None:
     """Earliest-arrival route ``start -> goal`` leaving ``start`` no earlier than ``t0``.
 
     Returns the visits (the last one without departure) and the tick durations of the moves
     out of each visit but the last, or ``None`` when no route exists. ``final``: the goal must be
-    free for ever after the arrival; else for ``service`` ticks after it.
+    free for ever after the arrival; else for ``service`` ticks after
+    ``max(arrival, not_before)`` (the AGV may wait at its goal until ``not_before``).
     """
     safe = {start: res.safe(start)}
     j0 = next((j for j, (lo, hi) in enumerate(safe[start]) if lo <= t0 < hi), None)
@@ -112,7 +114,7 @@ def sipp_route(
             continue
         expansions += 1
         hi = safe[u][j][1]
-        if u == goal and (hi == INF_TICKS if final else a + service < hi):
+        if u == goal and (hi == INF_TICKS if final else max(a, not_before) + service < hi):
             return _unwind(parent, (u, j), a, t0)
         for v, _, d in graph.succ[u]:
             if h[v] >= INF_TICKS:

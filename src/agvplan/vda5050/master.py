@@ -97,6 +97,7 @@ class Master:
         self.not_done: dict[str, list[int]] = {}
         self.replans = 0
         self.cancelling: dict[str, str] = {}
+        self.blocked: set[str] = set()
         self.plan_doc: dict[str, Any] = {}
         self._plan(fleet.missions)
 
@@ -191,15 +192,14 @@ class Master:
 
     def _replan(self) -> None:
         """New missions from where every vehicle stands; lost vehicles stay as obstacles."""
-        roadmap = self.fleet.roadmap
-        blocked = set()
+        blocked: set[str] = set()
         missions = []
         for s in self.dropped:
             st = self.tracks[s].state or {}
-            here = [st.get("lastNodeId")]
+            spots = [str(st.get("lastNodeId") or "")]
             if st.get("driving") and st.get("nodeStates"):
-                here.append(st["nodeStates"][0]["nodeId"])
-            for i, node in enumerate(n for n in here if n):
+                spots.append(str(st["nodeStates"][0]["nodeId"]))
+            for i, node in enumerate(n for n in spots if n):
                 blocked.add(node)
                 missions.append(RoadMission(f"{s}~{i}", node, [node]))
         for s in self.serials:
@@ -208,21 +208,31 @@ class Master:
             tr = self.tracks[s]
             a = self.index[s]
             run = self.runs[a]
-            here = (tr.state or {}).get("lastNodeId") or run.nodes[tr.progress]
+            here = str((tr.state or {}).get("lastNodeId") or run.nodes[tr.progress])
             rest = run.missions[tr.m:] if not tr.finished else []
-            goals = [run.nodes[mi.last] for mi in rest]
-            cut = next((i for i, g in enumerate(goals) if g in blocked), len(goals))
-            if cut < len(goals):
-                self.not_done.setdefault(s, []).extend(range(tr.offset + tr.m + cut, tr.offset + tr.m + len(goals)))
-                goals = goals[:cut]
-            services = [mi.service * self.opts.tick for mi in rest[:cut]]
+            goals, services = [], []
+            for j, mi in enumerate(rest):
+                if run.nodes[mi.last] in blocked:  # the lost vehicle stands there
+                    self.not_done.setdefault(s, []).append(tr.offset + tr.m + j)
+                else:
+                    goals.append(run.nodes[mi.last])
+                    services.append(mi.service * self.opts.tick)
             tr.offset += tr.m
             tr.finished = not goals
             missions.append(RoadMission(s, here, goals or [here], services or [0.0]))
+        self.blocked |= blocked
         self.replans += 1
         self.cancelling = {}
         self.echo(f"re-plan {self.replans}: {len(missions)} vehicles from where they stand")
-        self._plan(missions)
+        try:
+            self._plan(missions)
+        except InputError as exc:  # e.g. two vehicles left with one final goal
+            self.echo(f"re-plan failed: {exc}")
+            for s in self.serials:
+                tr = self.tracks[s]
+                if not tr.finished and s not in self.dropped:
+                    self.not_done.setdefault(s, []).append(tr.offset)
+                    tr.finished = True
 
     # ------------------------------------------------------------------ release
     def step(self, now: float) -> None:
@@ -338,9 +348,10 @@ def run_master(target: str | Path, broker: str, *, sim_vehicles: bool = False, t
         raise InputError("timeout and time scale must be > 0")
     host, port = parse_broker(broker)
     fleet = load_target(target, vehicles, seed)
-    client = connect_client(f"agvplan-master-{int(time.time() * 1000) % 10**9}", host, port)
     log = _JsonlLog(None if out is None else Path(out) / "messages.jsonl")
-    master = Master(fleet, client, time_scale=time_scale, log=log, echo=echo)
+    master = Master(fleet, None, time_scale=time_scale, log=log, echo=echo)  # plans first
+    client = connect_client(f"agvplan-master-{int(time.time() * 1000) % 10**9}", host, port)
+    master.client = client
     if out is not None:
         atomic_write_text(Path(out) / "plan.json", json.dumps(master.plan_doc, indent=1) + "\n")
     client.on_message = master.on_message

@@ -12,7 +12,8 @@ the shared folder (draft 2020-12, :mod:`jsonschema`). Semantic rules the schemas
 * a new ``orderId`` starts at ``sequenceId`` 0; an update (same ``orderId``) has a larger
   ``orderUpdateId`` and starts at the last base node of the previous message (same ``nodeId``,
   ``sequenceId`` and ``nodePosition``); an update of a cancelled order is refused;
-* ``headerId`` grows by one per vehicle and topic.
+* ``headerId`` grows by one per vehicle and topic (except in a last will, ``connection``
+  ``CONNECTIONBROKEN``, which keeps the ``headerId`` it got when the broker stored it).
 """
 
 from __future__ import annotations
@@ -84,9 +85,11 @@ class Validator:
     def _semantic(self, st: _Stream, topic: str, msg: dict[str, Any]) -> list[str]:
         out = []
         last = st.header.get(topic)
-        if last is not None and msg["headerId"] != last + 1:
+        will = topic == "connection" and msg.get("connectionState") == "CONNECTIONBROKEN"
+        if last is not None and msg["headerId"] != last + 1 and not will:
             out.append(f"headerId {msg['headerId']} does not follow {last}")
-        st.header[topic] = msg["headerId"]
+        if not will:
+            st.header[topic] = msg["headerId"]
         if topic == "order":
             out += self._order(st, msg)
         elif topic == "instantActions":
