@@ -75,7 +75,7 @@ def check_roadmap_schedule(doc: dict[str, Any], roadmap: Any, speed: float) -> l
                 leave: float = arr2
                 edges_held.setdefault(frozenset((node, nxt)), []).append((depart, arr2, a["id"]))
             else:
-                leave = INF
+                leave = INF if doc.get("park", True) else arrive + 1
             holds.setdefault(node, []).append((enter, leave, a["id"]))
             if depart is not None:
                 enter = depart

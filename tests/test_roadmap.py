@@ -210,7 +210,7 @@ def test_unknown_vehicle_type_and_unreachable_station(shared_env):
         plan_roadmap_fleet(rm, [RoadMission("A", "a", ["nowhere"])])
 
 
-@pytest.mark.parametrize("seed", range(8))
+@pytest.mark.parametrize("seed", range(10))
 def test_fleet_plans_are_conflict_free_by_interval_check(seed):
     rng = np.random.default_rng(100 + seed)
     if seed % 2 == 0:
@@ -228,7 +228,7 @@ def test_fleet_plans_are_conflict_free_by_interval_check(seed):
         for k in range(n)
     ]
     try:
-        res = plan_roadmap_fleet(rm, missions, tick=tick, speed=speed)
+        res = plan_roadmap_fleet(rm, missions, tick=tick, speed=speed, park=seed < 8)
     except InputError as exc:
         assert "cannot be reached" in str(exc)
         return

@@ -7,7 +7,8 @@ reservations of those planned before; the starts of AGVs not yet planned are res
 so that nobody plans through a parked vehicle.
 
 The schedule JSON has the grid schedule's keys ``map, connectivity, method, agents, metrics``
-(``connectivity`` is ``null``) plus ``time_model: "length"`` and ``tick`` (seconds); an agent's
+(``connectivity`` is ``null``) plus ``time_model: "length"``, ``tick`` (seconds) and ``park``
+(whether AGVs stay at their final goals); an agent's
 ``path`` lists its stays ``[node id, arrival tick, departure tick or null]``.
 """
 
@@ -73,6 +74,7 @@ class RoadFleetResult:
     planning_time_s: float = 0.0
     map_ref: str = ""
     method: str = "sipp"
+    park: bool = True
 
     @property
     def solved(self) -> bool:
@@ -117,6 +119,7 @@ class RoadFleetResult:
             "method": self.method,
             "time_model": "length",
             "tick": self.tick,
+            "park": self.park,
             "agents": agents,
             "metrics": self.metrics(),
         }
@@ -158,7 +161,7 @@ def _check_missions(roadmap: Roadmap, missions: list[RoadMission]) -> list[tuple
 
 def _plan_one(
     graph: TimedGraph, res: NodeReservations, start: int, goals: list[int], release: int,
-    services: list[int], dist: list[list[int]], retries: int = 8,
+    services: list[int], dist: list[list[int]], retries: int = 8, park: bool = True,
 ) -> RoadAgentPlan | None:
     """Legs of one AGV in turn (each SIPP from where the last one ended); ``None`` if one fails.
 
@@ -170,7 +173,7 @@ def _plan_one(
     while i < len(goals):
         here, t0 = (start, release) if i == 0 else (legs[-1][0][-1].node, legs[-1][2])
         leg = sipp_route(graph, res, here, t0, goals[i], dist[i], service=services[i],
-                         final=i == len(goals) - 1, not_before=extra[i])
+                         final=park and i == len(goals) - 1, not_before=extra[i])
         if leg is None:
             if i == 0:
                 return None
@@ -207,6 +210,7 @@ def plan_roadmap_fleet(
     vehicle_type: str | None = None,
     map_ref: str = "",
     restarts: int = 30,
+    park: bool = True,
 ) -> RoadFleetResult:
     """Plan every AGV on ``roadmap`` (prioritized SIPP; see the module docstring).
 
@@ -220,7 +224,12 @@ def plan_roadmap_fleet(
         Default vehicle type for missions without their own (``None``: every edge).
     restarts : int
         Prioritized passes at most: after a pass in which an AGV failed, the AGVs parked on its
-        fastest route move before it (else it moves first); the best pass is kept.
+        fastest route move before it (else it moves first); the best pass is kept. When none
+        plans every AGV, as many passes follow with soft start reservations (see
+        :func:`_plan_in_order`); the first of those that plans every AGV is taken.
+    park : bool
+        ``True`` (MAPF's convention): an AGV stays at its final goal for ever. ``False``: it
+        leaves the map one tick after arriving there (as into a depot outside the model).
 
     Raises
     ------
@@ -237,18 +246,22 @@ def plan_roadmap_fleet(
         if key not in graphs:
             graphs[key] = timed_graph(roadmap, speed=key[0], tick=tick, vehicle_type=key[1])
         prepared.append(_prepare(roadmap, graphs[key], m, s, goals, tick))
-    order = list(range(len(missions)))
     best: list[RoadAgentPlan] | None = None
-    for _ in range(max(1, restarts)):
-        agents, failed = _plan_in_order(roadmap, missions, prepared, order)
-        if best is None or _score(agents) < _score(best):
-            best = agents
-        if failed is None:
+    for soft in (False, True):
+        order = list(range(len(missions)))
+        for _ in range(max(1, restarts)):
+            agents, failed = _plan_in_order(roadmap, missions, prepared, order, park, soft)
+            if failed is None or (not soft and (best is None or _score(agents) < _score(best))):
+                best = agents
+            if failed is None:
+                break
+            order = _boost(order, failed, prepared)
+        if best is not None and all(a.solved for a in best):
             break
-        order = _boost(order, failed, prepared)
     assert best is not None
     bounds = [p.bound for p in prepared]
-    return RoadFleetResult(roadmap, best, tick, bounds, time.perf_counter() - t_start, map_ref)
+    return RoadFleetResult(roadmap, best, tick, bounds, time.perf_counter() - t_start, map_ref,
+                           park=park)
 
 
 @dataclass
@@ -287,25 +300,33 @@ def _prepare(
 
 
 def _plan_in_order(
-    roadmap: Roadmap, missions: list[RoadMission], prepared: list[_Prepared], order: list[int]
+    roadmap: Roadmap, missions: list[RoadMission], prepared: list[_Prepared], order: list[int],
+    park: bool = True, soft: bool = False,
 ) -> tuple[list[RoadAgentPlan], int | None]:
-    """One prioritized pass; returns the plans (in mission order) and the first failed AGV."""
+    """One prioritized pass; returns the plans (in mission order) and the first failed AGV.
+
+    The starts of AGVs not yet planned are reserved for ever, or with ``soft`` only until they
+    can first leave (release + their fastest first move): a later AGV must then get out of the
+    way in time, and a pass in which one fails is no plan at all."""
     res = NodeReservations(roadmap.n_nodes)
     for k, p in enumerate(prepared):
-        res.add(p.start, 0, INF_TICKS, k)
+        first = min((d for _, _, d in p.graph.succ[p.start]), default=0)
+        res.add(p.start, 0, p.release + first + 1 if soft else INF_TICKS, k)
     plans: dict[int, RoadAgentPlan] = {}
     first_failed = None
     for k in order:
         p, m = prepared[k], missions[k]
         res.remove_owner(k)
-        plan = _plan_one(p.graph, res, p.start, p.goals, p.release, p.services, p.dist)
+        plan = _plan_one(p.graph, res, p.start, p.goals, p.release, p.services, p.dist, park=park)
         if plan is None:
+            if soft:
+                return [], k
             res.add(p.start, 0, INF_TICKS, k)  # a failed AGV stays parked at its start
             plans[k] = RoadAgentPlan(m, [Visit(p.start, 0)], [], [], "failed")
             first_failed = k if first_failed is None else first_failed
             continue
         plan.mission = m
-        res.reserve_visits(plan.visits, [*plan.durations, 0], k)
+        res.reserve_visits(plan.visits, [*plan.durations, 0], k, park=park)
         plans[k] = plan
     return [plans[k] for k in range(len(missions))], first_failed
 

@@ -69,12 +69,17 @@ class NodeReservations:
             out.append((t, INF_TICKS))
         return out
 
-    def reserve_visits(self, visits: list[Visit], durations: list[int], owner: object, t_from: int = 0) -> None:
+    def reserve_visits(self, visits: list[Visit], durations: list[int], owner: object, t_from: int = 0,
+                       park: bool = True) -> None:
         """Reserve the stays of a vehicle: visit ``k`` holds its node over
-        ``[depart_{k-1}, depart_k + durations[k])`` (from ``t_from`` for the first)."""
+        ``[depart_{k-1}, depart_k + durations[k])`` (from ``t_from`` for the first); the last stay
+        for ever if ``park``, else until one tick after the arrival (the vehicle leaves the map)."""
         enter = t_from
         for k, v in enumerate(visits):
-            leave = INF_TICKS if v.depart is None else v.depart + durations[k]
+            if v.depart is None:
+                leave = INF_TICKS if park else v.arrive + 1
+            else:
+                leave = v.depart + durations[k]
             self.add(v.node, enter, leave, owner)
             if v.depart is not None:
                 enter = v.depart
