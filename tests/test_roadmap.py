@@ -247,3 +247,33 @@ def test_single_agent_sipp_is_optimal():
     for goal in ("Point-0030", "Point-0045", "Point-0020"):
         res = plan_roadmap_fleet(rm, [RoadMission("A", "Point-0001", [goal])], tick=tick)
         assert res.agents[0].cost == ref[goal]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_fcfs_baseline_schedule_is_conflict_free_and_improvement_never_worse(seed):
+    from agvplan.roadmap.fcfs import fcfs_schedule
+    from agvplan.roadmap.fleet import RoadAgentPlan, RoadFleetResult
+    from agvplan.roadmap.search import ticks_to
+
+    rm = demo01()
+    rng = np.random.default_rng(seed)
+    stations = sorted(rm.stations)
+    busy = {p for s in stations for p in rm.stations[s]}
+    free = [n.id for n in rm.nodes if n.id not in busy]
+    starts = [free[i] for i in rng.choice(len(free), 6, replace=False)]
+    finals = [stations[i] for i in rng.choice(len(stations), 6, replace=False)]
+    missions = [RoadMission(f"v{k}", starts[k], [finals[k]]) for k in range(6)]
+    graph = timed_graph(rm, speed=1.0, tick=0.1)
+    goals = [[rm.index(rm.resolve(f))] for f in finals]
+    got = fcfs_schedule([graph] * 6, [rm.index(s) for s in starts], goals, [[0]] * 6, [0] * 6, park=False)
+    if got is None:
+        pytest.skip("this mission set deadlocks first-come first-served")
+    plans = [RoadAgentPlan(m, v, d, g, "solved") for m, (v, d, g) in zip(missions, got, strict=True)]
+    doc = RoadFleetResult(rm, plans, 0.1, [0] * 6, park=False).to_dict()
+    assert check_roadmap_schedule(doc, rm, 1.0) == []
+    for plan, g in zip(plans, goals, strict=True):  # each drives its fastest route
+        assert sum(plan.durations) == ticks_to(graph, g[0])[plan.visits[0].node]
+    best = plan_roadmap_fleet(rm, missions, tick=0.1, speed=1.0, park=False)
+    assert best.solved
+    assert check_roadmap_schedule(best.to_dict(), rm, 1.0) == []
+    assert best.metrics()["makespan"] <= max(p.cost for p in plans)

@@ -211,6 +211,7 @@ def plan_roadmap_fleet(
     map_ref: str = "",
     restarts: int = 30,
     park: bool = True,
+    improve: bool = True,
 ) -> RoadFleetResult:
     """Plan every AGV on ``roadmap`` (prioritized SIPP; see the module docstring).
 
@@ -227,6 +228,10 @@ def plan_roadmap_fleet(
         fastest route move before it (else it moves first); the best pass is kept. When none
         plans every AGV, as many passes follow with soft start reservations (see
         :func:`_plan_in_order`); the first of those that plans every AGV is taken.
+    improve : bool
+        Also build the first-come, first-served plan of :mod:`agvplan.roadmap.fcfs` and improve
+        it by re-planning each AGV with SIPP against all the others (kept when an AGV arrives
+        earlier); the better of the two plans is taken (``method`` ``"fcfs+sipp"``).
     park : bool
         ``True`` (MAPF's convention): an AGV stays at its final goal for ever. ``False``: it
         leaves the map one tick after arriving there (as into a depot outside the model).
@@ -259,9 +264,14 @@ def plan_roadmap_fleet(
         if best is not None and all(a.solved for a in best):
             break
     assert best is not None
+    method = "sipp"
+    if improve:
+        seeded = _fcfs_improved(roadmap, missions, prepared, park)
+        if seeded is not None and _score(seeded) < _score(best):
+            best, method = seeded, "fcfs+sipp"
     bounds = [p.bound for p in prepared]
     return RoadFleetResult(roadmap, best, tick, bounds, time.perf_counter() - t_start, map_ref,
-                           park=park)
+                           method=method, park=park)
 
 
 @dataclass
@@ -331,8 +341,39 @@ def _plan_in_order(
     return [plans[k] for k in range(len(missions))], first_failed
 
 
-def _score(agents: list[RoadAgentPlan]) -> tuple[int, int]:
-    return (-sum(a.solved for a in agents), sum(a.cost for a in agents))
+def _score(agents: list[RoadAgentPlan]) -> tuple[int, int, int]:
+    return (-sum(a.solved for a in agents), max((a.cost for a in agents), default=0),
+            sum(a.cost for a in agents))
+
+
+def _fcfs_improved(
+    roadmap: Roadmap, missions: list[RoadMission], prepared: list[_Prepared], park: bool,
+    rounds: int = 3,
+) -> list[RoadAgentPlan] | None:
+    """The FCFS plan, then ``rounds`` sweeps re-planning each AGV against all the others."""
+    from agvplan.roadmap.fcfs import fcfs_schedule
+
+    got = fcfs_schedule([p.graph for p in prepared], [p.start for p in prepared],
+                        [p.goals for p in prepared], [p.services for p in prepared],
+                        [p.release for p in prepared], park=park)
+    if got is None:
+        return None
+    plans = [RoadAgentPlan(m, v, d, g, "solved") for m, (v, d, g) in zip(missions, got, strict=True)]
+    for _ in range(rounds):
+        better = False
+        for k, p in enumerate(prepared):
+            res = NodeReservations(roadmap.n_nodes)
+            for j, other in enumerate(plans):
+                if j != k:
+                    res.reserve_visits(other.visits, [*other.durations, 0], j, park=park)
+            new = _plan_one(p.graph, res, p.start, p.goals, p.release, p.services, p.dist, park=park)
+            if new is not None and new.cost < plans[k].cost:
+                new.mission = missions[k]
+                plans[k] = new
+                better = True
+        if not better:
+            break
+    return plans
 
 
 def _boost(order: list[int], failed: int, prepared: list[_Prepared]) -> list[int]:
