@@ -2,10 +2,11 @@
 
     python benchmarks/vda5050.py [--seeds 10] [--agvs 50] [--schedules 0]
 
-1. Latency: a 50-AGV terminal (4 cranes, 8 blocks) is planned, 50 simulated vehicles connect to a
-   Mosquitto broker started on a free loopback port, and the time from the master's first release
-   step (the plan is ready and every vehicle online) until a separate recorder client has received
-   all 50 first orders is measured.
+1. Latency: a 50-AGV terminal (4 cranes, 8 blocks) is planned, 50 simulated vehicles
+   (``agvplan vda5050 vehicles`` in a separate process) connect to a Mosquitto broker started on
+   a free loopback port, and the time from the master's first release step (the plan is ready
+   and every vehicle online) until a separate recorder client has received all 50 first orders
+   is measured.
 2. Demo-01 (openTCS) with 10 vehicles, ``--seeds`` random mission sets (a random start off the
    stations, one station to visit, a final station; 2 s service): makespan of agvplan's
    time-aware plan (prioritized SIPP, travel time = length / speed, tick 0.1 s) against an
@@ -124,7 +125,7 @@ def demo01(seeds: int, tick: float = 0.1, speed: float = 1.0) -> None:
             base.append(b * tick)
         if mk is not None and b is not None:
             both.append((mk * tick, b * tick))
-        print(f"seed {seed}: agvplan {'-' if mk is None else f'{mk * tick:.1f} s'}  "
+        print(f"seed {seed}: agvplan {'-' if mk is None else f'{mk * tick:.1f} s'} ({res.method})  "
               f"baseline {'deadlock' if b is None else f'{b * tick:.1f} s'}  "
               f"(planning {res.planning_time_s:.3f} s)")
     print(f"Demo-01, 10 vehicles, {seeds} mission sets: agvplan solved {ours_ok}/{seeds}, "
@@ -143,7 +144,7 @@ def free_port() -> int:
 
 def latency(n_agvs: int) -> None:
     sys.path.insert(0, str(HERE.parents[1] / "tests"))
-    from agvplan.vda5050.master import Master, load_target, start_sim_vehicles
+    from agvplan.vda5050.master import Master, load_target
     from agvplan.vda5050.mqtt import INTERFACE, connect_client
     from test_vda5050_mqtt import Recorder, wait_port
 
@@ -182,7 +183,10 @@ def latency(n_agvs: int) -> None:
         client.on_message = master.on_message
         for name in ("state", "connection"):
             client.subscribe(f"{INTERFACE}/bench/+/{name}", qos=1)
-        sims = start_sim_vehicles(fleet, "127.0.0.1", port, seed=0, time_scale=1.0)
+        vehicles = subprocess.Popen(  # the vehicles run in their own process, as real ones would
+            [str(Path(sys.executable).with_name("agvplan")), "vda5050", "vehicles", str(folder / "fleet.yaml"),
+             "--broker", f"mqtt://127.0.0.1:{port}", "--timeout", "120"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         while not all(tr.online and tr.state is not None for tr in master.tracks.values()):
             master._drain(0.05)
         t0 = time.perf_counter()
@@ -194,8 +198,8 @@ def latency(n_agvs: int) -> None:
         print(f"latency: {n} AGVs planned in {t_plan:.3f} s; first orders built and published in "
               f"{t_step * 1000:.1f} ms, all {n} received by a separate client {t_all * 1000:.1f} ms after "
               f"the release step began")
-        for s in sims:
-            s.stop()
+        vehicles.terminate()
+        vehicles.wait(10)
         rec.close()
         client.disconnect()
         client.loop_stop()

@@ -111,6 +111,8 @@ class Master:
         self.factory = OrderFactory(self.fleet.roadmap, self.runs, self.header, o.map_id, o.speed,
                                     o.vehicle_type)
         self.plan_doc = self.result.to_dict()
+        for a in range(len(self.runs)):
+            self.factory.prepare(a)  # the order contents are part of the plan
         for a, run in enumerate(self.runs):
             tr = self.tracks.get(run.id)
             if tr is None:  # an obstacle kept for a lost vehicle

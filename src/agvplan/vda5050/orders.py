@@ -59,6 +59,8 @@ class OrderFactory:
 
     def __post_init__(self) -> None:
         self.pred = predecessors(self.runs)
+        self._nodes: dict[tuple[int, int], list[dict[str, Any]]] = {}
+        self._edges: dict[tuple[int, int], list[dict[str, Any]]] = {}
 
     def order_id(self, a: int, m: int, replan: int = 0) -> str:
         base = f"{self.runs[a].id}-m{m}"
@@ -97,12 +99,26 @@ class OrderFactory:
                 "maxSpeed": self.speed if limit is None else min(limit, self.speed),
                 "length": e.length, "actions": []}
 
+    def prepare(self, a: int, m: int | None = None) -> None:
+        """Build the nodes and edges of mission ``m`` of AGV ``a`` (all its missions if ``None``)
+        once; messages then only set the ``released`` flags."""
+        for mm in range(len(self.runs[a].missions)) if m is None else (m,):
+            if (a, mm) in self._nodes:
+                continue
+            mission = self.runs[a].missions[mm]
+            self._nodes[(a, mm)] = [self._node(a, mm, k, False) for k in range(mission.first, mission.last + 1)]
+            self._edges[(a, mm)] = [self._edge(a, mm, k, False) for k in range(mission.first, mission.last)]
+
     def order(self, a: int, m: int, first: int, base_last: int, update_id: int,
               replan: int = 0, t: float | None = None) -> dict[str, Any]:
         """Order (update) of mission ``m`` from stay ``first`` with base up to ``base_last``."""
         mission = self.runs[a].missions[m]
-        nodes = [self._node(a, m, k, k <= base_last) for k in range(first, mission.last + 1)]
-        edges = [self._edge(a, m, k, k + 1 <= base_last) for k in range(first, mission.last)]
+        self.prepare(a, m)
+        i0 = first - mission.first
+        nodes = [n | {"released": mission.first + i <= base_last}
+                 for i, n in enumerate(self._nodes[(a, m)]) if i >= i0]
+        edges = [e | {"released": mission.first + i + 1 <= base_last}
+                 for i, e in enumerate(self._edges[(a, m)]) if i >= i0]
         msg = self.header(self.runs[a].id, "order", t)
         msg.update({"orderId": self.order_id(a, m, replan), "orderUpdateId": update_id,
                     "nodes": nodes, "edges": edges})

@@ -44,6 +44,7 @@ class SimVehicle:
         self.cancel_pending: str | None = None
         self.lock = threading.RLock()
         self.stop_event = threading.Event()
+        self.wake = threading.Event()  # set when an order or instant action arrives
         self.host, self.port = host, port
         self.client: Any = None
         self.thread: threading.Thread | None = None
@@ -68,6 +69,7 @@ class SimVehicle:
     def stop(self) -> None:
         """Go offline in a coordinated way."""
         self.stop_event.set()
+        self.wake.set()
         if self.thread:
             self.thread.join(2.0)
         if self.client is not None:
@@ -79,6 +81,7 @@ class SimVehicle:
     def drop(self) -> None:
         """Vanish without a goodbye: the socket closes and the broker sends the last will."""
         self.stop_event.set()
+        self.wake.set()
         if self.thread:
             self.thread.join(2.0)
         if self.client is not None:
@@ -106,6 +109,7 @@ class SimVehicle:
                         self.cancel_pending = act.get("actionId", "cancel")
                         self.actions = [{"actionId": self.cancel_pending, "actionType": "cancelOrder",
                                          "actionStatus": "RUNNING"}]
+        self.wake.set()
         self.publish_state()
 
     def _accept(self, msg: dict[str, Any]) -> None:
@@ -154,7 +158,8 @@ class SimVehicle:
             if step is None:
                 if time.monotonic() - self._last_state >= 1.0:
                     self.publish_state()
-                self.stop_event.wait(0.005)
+                self.wake.wait(max(0.0, 1.0 - (time.monotonic() - self._last_state)))
+                self.wake.clear()
                 continue
             node, edge = step
             self.publish_state()  # leaving: holds both ends from now on
