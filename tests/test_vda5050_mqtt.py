@@ -9,6 +9,7 @@ next node of its order; no two vehicles may hold one node in overlapping time in
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import socket
 import subprocess
@@ -49,12 +50,15 @@ def wait_port(port: int, proc: subprocess.Popen, timeout: float = 10.0) -> bool:
 
 
 @pytest.fixture(scope="module")
-def broker(tmp_path_factory):
-    """``(url, name)`` of a broker on a free loopback port: mosquitto if installed, else amqtt."""
+def broker(tmp_path_factory, request):
+    """``(url, name)`` of a broker on a free loopback port: mosquitto if installed, else amqtt
+    (``AGVPLAN_TEST_BROKER=amqtt`` asks for amqtt). The run names the one it used."""
     folder = tmp_path_factory.mktemp("broker")
     port = free_port()
     mosq = shutil.which("mosquitto") or next(
         (p for p in ("/usr/sbin/mosquitto", "/usr/bin/mosquitto") if Path(p).exists()), None)
+    if os.environ.get("AGVPLAN_TEST_BROKER") == "amqtt":
+        mosq = None
     if mosq:
         conf = folder / "mosquitto.conf"
         conf.write_text(f"listener {port} 127.0.0.1\nallow_anonymous true\npersistence false\n")
@@ -71,7 +75,9 @@ def broker(tmp_path_factory):
     try:
         if not wait_port(port, proc):
             pytest.skip(f"{name} did not start")
-        print(f"broker: {name} on 127.0.0.1:{port}")
+        reporter = request.config.pluginmanager.get_plugin("terminalreporter")
+        if reporter is not None:
+            reporter.write_line(f"\nVDA 5050 tests: MQTT broker {name} on 127.0.0.1:{port}")
         yield f"mqtt://127.0.0.1:{port}", name
     finally:
         proc.terminate()

@@ -5,7 +5,8 @@ is ``ONLINE`` with a ``state``, then sends each AGV its first mission's order an
 come in, order updates whose base grows by the dependency rule of :mod:`agvplan.vda5050.plan`.
 A mission is done when the vehicle stands on its last node with nothing left; the next mission's
 order follows after the service time. Delays need no re-plan: the dependencies keep the planned
-order at every node. When a vehicle drops off (``connection`` ``CONNECTIONBROKEN`` from its last
+order at every node. An order a vehicle does not show in its state within a second is sent
+again (QoS 0 may lose it; the vehicle ignores a copy). When a vehicle drops off (``connection`` ``CONNECTIONBROKEN`` from its last
 will, or ``OFFLINE``) or deviates from its plan, its missions are reported, every other vehicle
 gets ``instantActions`` ``cancelOrder``, and once all have stopped the rest of their missions is
 re-planned from where they stand, the lost vehicle kept as an obstacle on its nodes.
@@ -77,19 +78,21 @@ class _Track:
     finished: bool = False
     state: dict[str, Any] | None = None
     online: bool = False
+    last_order: dict[str, Any] | None = None
+    sent_at: float = 0.0
 
 
 class Master:
     """Drives one fleet through an MQTT client (see the module docstring)."""
 
     def __init__(self, fleet: RoadFleet, client: Any, *, time_scale: float = 1.0,
-                 log: Callable[[str, dict[str, Any]], None] | None = None,
+                 log: Callable[..., None] | None = None,
                  echo: Callable[[str], None] = print) -> None:
         self.fleet, self.client, self.time_scale = fleet, client, time_scale
         self.opts = fleet.options
-        self.log = log or (lambda t, m: None)
+        self.log = log or (lambda t, m, retained=False: None)
         self.echo = echo
-        self.inbox: queue.Queue[tuple[str, dict[str, Any]]] = queue.Queue()
+        self.inbox: queue.Queue[tuple[str, dict[str, Any], bool]] = queue.Queue()
         self.header = Header(self.opts.manufacturer)
         self.serials = [check_serial(m.id) for m in fleet.missions]
         self.tracks = {s: _Track() for s in self.serials}
@@ -98,6 +101,8 @@ class Master:
         self.replans = 0
         self.cancelling: dict[str, str] = {}
         self.blocked: set[str] = set()
+        self.resend_after = 1.0  # s without the vehicle showing the last order
+        self.resent = 0
         self.plan_doc: dict[str, Any] = {}
         self._plan(fleet.missions)
 
@@ -136,15 +141,15 @@ class Master:
             msg = json.loads(message.payload)
         except (json.JSONDecodeError, UnicodeDecodeError):
             return
-        self.inbox.put((message.topic, msg))
+        self.inbox.put((message.topic, msg, bool(message.retain)))
 
     def publish(self, serial: str, name: str, msg: dict[str, Any]) -> None:
         t = topic(self.opts.manufacturer, serial, name)
         self.client.publish(t, json.dumps(msg), qos=0)
         self.log(t, msg)
 
-    def _receive(self, t: str, msg: dict[str, Any]) -> None:
-        self.log(t, msg)
+    def _receive(self, t: str, msg: dict[str, Any], retained: bool = False) -> None:
+        self.log(t, msg, retained)
         parts = t.split("/")
         if len(parts) != 5 or parts[3] not in self.tracks:
             return
@@ -259,19 +264,29 @@ class Master:
                     continue
                 last = self.factory.base_end(a, tr.m, progress, mission.first)
                 tr.active, tr.sent, tr.update, tr.progress = True, last, 0, mission.first
-                self.publish(s, "order", self.factory.order(a, tr.m, mission.first, last, 0, self.replans))
+                self._send(s, tr, self.factory.order(a, tr.m, mission.first, last, 0, self.replans), now)
                 continue
             last = self.factory.base_end(a, tr.m, progress, tr.sent)
+            st = tr.state or {}
+            oid = self.factory.order_id(a, tr.m, self.replans)
             if last > tr.sent:
                 tr.update += 1
-                self.publish(s, "order", self.factory.order(a, tr.m, tr.sent, last, tr.update, self.replans))
+                self._send(s, tr, self.factory.order(a, tr.m, tr.sent, last, tr.update, self.replans), now)
                 tr.sent = last
-            st = tr.state or {}
-            if (tr.progress == mission.last and st.get("orderId") == self.factory.order_id(a, tr.m, self.replans)
+            elif ((st.get("orderId"), st.get("orderUpdateId")) != (oid, tr.update)
+                  and now - tr.sent_at > self.resend_after and tr.last_order is not None):
+                # QoS 0 may lose a message: send the last one again (the vehicle ignores a copy)
+                self._send(s, tr, tr.last_order | self.header(s, "order"), now)
+                self.resent += 1
+            if (tr.progress == mission.last and st.get("orderId") == oid
                     and not st.get("driving") and not st.get("nodeStates")):
                 tr.m += 1
                 tr.active = False
                 tr.next_time = now + mission.service * self.opts.tick / self.time_scale
+
+    def _send(self, serial: str, tr: _Track, msg: dict[str, Any], now: float) -> None:
+        tr.last_order, tr.sent_at = msg, now
+        self.publish(serial, "order", msg)
 
     def done(self) -> bool:
         return all(tr.finished or s in self.dropped for s, tr in self.tracks.items())
@@ -309,7 +324,8 @@ class Master:
 
 
 class _JsonlLog:
-    """Appends ``{"t", "topic", "message"}`` lines (flushed per line: nothing lost on a stop)."""
+    """Appends ``{"t", "topic", "message"[, "retained"]}`` lines (flushed per line: nothing lost
+    on a stop)."""
 
     def __init__(self, path: Path | None) -> None:
         self.lock = threading.Lock()
@@ -318,10 +334,11 @@ class _JsonlLog:
             path.parent.mkdir(parents=True, exist_ok=True)
             self.fh = open(path, "w", encoding="utf-8")  # noqa: SIM115 - closed in close()
 
-    def __call__(self, t: str, msg: dict[str, Any]) -> None:
+    def __call__(self, t: str, msg: dict[str, Any], retained: bool = False) -> None:
         if self.fh is not None:
+            rec = {"t": time.time(), "topic": t, "message": msg} | ({"retained": True} if retained else {})
             with self.lock:
-                self.fh.write(json.dumps({"t": time.time(), "topic": t, "message": msg}) + "\n")
+                self.fh.write(json.dumps(rec) + "\n")
                 self.fh.flush()
 
     def close(self) -> None:
@@ -365,8 +382,11 @@ def run_master(target: str | Path, broker: str, *, sim_vehicles: bool = False, t
         code = master.run(timeout)
         n_missions = sum(len(m.goals) for m in fleet.missions)
         lost = sum(len(v) for v in master.not_done.values())
+        if code == 1 and not master.not_done:  # timeout
+            lost = sum(len(master.runs[master.index[s]].missions) - tr.m
+                       for s, tr in master.tracks.items() if not tr.finished)
         echo(f"{len(fleet.missions)} vehicles, {n_missions - lost}/{n_missions} missions done in "
-             f"{time.monotonic() - t0:.2f} s, {master.replans} re-plans")
+             f"{time.monotonic() - t0:.2f} s, {master.replans} re-plans, {master.resent} orders resent")
         for s, ms in sorted(master.not_done.items()):
             echo(f"not done: {s} missions {ms}")
         return code

@@ -11,7 +11,8 @@ the shared folder (draft 2020-12, :mod:`jsonschema`). Semantic rules the schemas
   with both its nodes, the first node released;
 * a new ``orderId`` starts at ``sequenceId`` 0; an update (same ``orderId``) has a larger
   ``orderUpdateId`` and starts at the last base node of the previous message (same ``nodeId``,
-  ``sequenceId`` and ``nodePosition``); an update of a cancelled order is refused;
+  ``sequenceId`` and ``nodePosition``); an update of a cancelled order is refused; a copy of
+  the last order message (same ``orderUpdateId``, nodes and edges) is a legal resend;
 * ``headerId`` grows by one per vehicle and topic (except in a last will, ``connection``
   ``CONNECTIONBROKEN``, which keeps the ``headerId`` it got when the broker stored it).
 """
@@ -53,6 +54,7 @@ class _Stream:
     update_id: int = -1
     last_base: dict[str, Any] | None = None
     cancelled: set[str] = field(default_factory=set)
+    last_order: tuple[int, list[Any], list[Any]] | None = None
     header: dict[str, int] = field(default_factory=dict)
 
 
@@ -69,14 +71,15 @@ class Validator:
         self.count = 0
         self.violations: list[str] = []
 
-    def check(self, msg: Any, topic: str | None = None, where: str = "") -> list[str]:
-        """Violations of one message (also appended to :attr:`violations`)."""
+    def check(self, msg: Any, topic: str | None = None, where: str = "", stream: bool = True) -> list[str]:
+        """Violations of one message (also appended to :attr:`violations`). ``stream=False``
+        (a retained message the broker kept from an earlier session): the schema only."""
         self.count += 1
         topic = topic or topic_of(msg)
         label = where or f"message {self.count}"
         errs = [f"{label}: {topic}: schema: {'/'.join(map(str, e.absolute_path)) or '(top)'}: {e.message}"
                 for e in self._schemas[topic].iter_errors(msg)]
-        if not errs and isinstance(msg, dict):
+        if not errs and isinstance(msg, dict) and stream:
             st = self._streams.setdefault(str(msg.get("serialNumber")), _Stream())
             errs = [f"{label}: {topic}: {e}" for e in self._semantic(st, topic, msg)]
         self.violations += errs
@@ -121,6 +124,9 @@ class Validator:
             out.append("the first node is not released")
         if any(b and not a for a, b in zip(flags, flags[1:], strict=False)):
             out.append("the base is not a prefix (released after unreleased)")
+        if msg["orderId"] == st.order_id and st.last_order is not None and (
+                msg["orderUpdateId"], nodes, edges) == st.last_order:
+            return out  # a copy of the last order message, sent again (ignored by the vehicle)
         if msg["orderId"] == st.order_id:
             if msg["orderId"] in st.cancelled:
                 out.append(f"update of cancelled order {msg['orderId']}")
@@ -133,15 +139,17 @@ class Validator:
         elif s0 != 0:
             out.append(f"new order {msg['orderId']} starts at sequenceId {s0}")
         st.order_id, st.update_id = msg["orderId"], msg["orderUpdateId"]
+        st.last_order = (msg["orderUpdateId"], nodes, edges)
         base = [n for n in nodes if n["released"]]
         st.last_base = base[-1] if base else st.last_base
         return out
 
 
-def read_messages(path: str | Path) -> list[tuple[str, str | None, Any]]:
-    """``(where, topic or None, message)`` from a ``.json`` file (one message or a list), a
-    ``.jsonl`` file (lines ``{"topic": ..., "message": ...}`` or bare messages), or a folder
-    of those (sorted by path)."""
+def read_messages(path: str | Path) -> list[tuple[str, str | None, Any, bool]]:
+    """``(where, topic or None, message, retained)`` from a ``.json`` file (one message or a
+    list), a ``.jsonl`` file (lines ``{"topic": ..., "message": ..., "retained": ...}`` as
+    ``agvplan vda5050 run --out`` writes them, or bare messages), or a folder of those (sorted by
+    path)."""
     p = Path(path)
     if p.is_dir():
         files = sorted(f for f in p.rglob("*") if f.suffix in (".json", ".jsonl") and f.is_file())
@@ -149,7 +157,7 @@ def read_messages(path: str | Path) -> list[tuple[str, str | None, Any]]:
         files = [p]
     else:
         raise InputError(f"{p} does not exist")
-    out: list[tuple[str, str | None, Any]] = []
+    out: list[tuple[str, str | None, Any, bool]] = []
     for f in files:
         try:
             text = f.read_text(encoding="utf-8")
@@ -158,21 +166,22 @@ def read_messages(path: str | Path) -> list[tuple[str, str | None, Any]]:
                     if line.strip():
                         rec = json.loads(line)
                         if isinstance(rec, dict) and "message" in rec and "topic" in rec:
-                            out.append((f"{f}:{i + 1}", str(rec["topic"]).rsplit("/", 1)[-1], rec["message"]))
+                            out.append((f"{f}:{i + 1}", str(rec["topic"]).rsplit("/", 1)[-1], rec["message"],
+                                        bool(rec.get("retained"))))
                         else:
-                            out.append((f"{f}:{i + 1}", None, rec))
+                            out.append((f"{f}:{i + 1}", None, rec, False))
             else:
                 data = json.loads(text)
                 items = data if isinstance(data, list) else [data]
-                out += [(f"{f}" if len(items) == 1 else f"{f}[{i}]", None, m) for i, m in enumerate(items)]
+                out += [(f"{f}" if len(items) == 1 else f"{f}[{i}]", None, m, False) for i, m in enumerate(items)]
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise InputError(f"{f}: not readable JSON: {exc}") from None
     return out
 
 
-def validate_records(records: list[tuple[str, str | None, Any]]) -> Validator:
+def validate_records(records: list[tuple[str, str | None, Any, bool]]) -> Validator:
     """Run a :class:`Validator` over ``records`` in order."""
     v = Validator()
-    for where, topic, msg in records:
-        v.check(msg, topic, where)
+    for where, topic, msg, retained in records:
+        v.check(msg, topic, where, stream=not retained)
     return v

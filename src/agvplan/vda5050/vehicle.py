@@ -58,8 +58,10 @@ class SimVehicle:
             will=(topic(self.manufacturer, self.serial, "connection"), will),
         )
         self.client.on_message = self._on_message
-        for t in ("order", "instantActions"):
-            self.client.subscribe(topic(self.manufacturer, self.serial, t), qos=0)
+        acked = threading.Event()
+        self.client.on_subscribe = lambda *args: acked.set()
+        self.client.subscribe([(topic(self.manufacturer, self.serial, t), 0) for t in ("order", "instantActions")])
+        acked.wait(5.0)  # ONLINE only once the broker has the subscriptions
         self.client.publish(topic(self.manufacturer, self.serial, "connection"),
                             self._connection("ONLINE"), qos=1, retain=True)
         self.publish_state()
