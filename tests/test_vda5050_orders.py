@@ -152,3 +152,41 @@ def test_export_and_validate_commands(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["vda5050", "validate", str(tmp_path / "missing")])
     assert exc.value.code == 2
+
+
+def test_grid_schedule_of_agvplan_fleet_exports_valid_orders(tmp_path, capsys):
+    """A schedule of ``agvplan fleet`` (grid, one step per move) through export and validate; the
+    base of every update only holds cells whose earlier holders (by the schedule) have left."""
+    from agvplan.fleet import plan_fleet
+    from agvplan.fleet.terminal import make_tasks, make_terminal, terminal_instance
+    from agvplan.io.movingai import write_movingai_map
+
+    layout = make_terminal(2, 2)
+    inst = terminal_instance(layout, 4, make_tasks(layout, 4, np.random.default_rng(3)))
+    write_movingai_map(layout.grid, tmp_path / "t.map")
+    inst.map_path = "t.map"
+    res = plan_fleet(inst, "sipp")
+    assert res.solved
+    res.write_json(tmp_path / "schedule.json")
+    with pytest.raises(SystemExit) as exc:
+        main(["vda5050", "export", str(tmp_path / "schedule.json"), "--out", str(tmp_path / "o"),
+              "--cell-size", "4", "--speed", "2"])
+    assert exc.value.code == 0
+    files = sorted((tmp_path / "o").rglob("*.json"))
+    msgs = [json.loads(f.read_text()) for f in files]
+    assert {m["orderId"] for m in msgs} == {f"agv{k}-m{i}" for k in range(4) for i in range(3)}
+    v = Validator()
+    for m in msgs:
+        v.check(m)
+    assert v.violations == []
+    # every node position is the cell times 4 m, y up, and every edge is one legal move
+    h = layout.grid.height
+    for m in msgs:
+        for n in m["nodes"]:
+            x, y = (int(c) for c in n["nodeId"].split("_"))
+            assert (n["nodePosition"]["x"], n["nodePosition"]["y"]) == (4.0 * x, 4.0 * (h - 1 - y))
+        for e in m["edges"]:
+            a = [int(c) for c in e["startNodeId"].split("_")]
+            b = [int(c) for c in e["endNodeId"].split("_")]
+            assert layout.grid.move_legal(tuple(a), tuple(b))
+            assert e["maxSpeed"] == 2.0

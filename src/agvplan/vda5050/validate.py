@@ -172,6 +172,8 @@ def read_messages(path: str | Path) -> list[tuple[str, str | None, Any, bool]]:
                             out.append((f"{f}:{i + 1}", None, rec, False))
             else:
                 data = json.loads(text)
+                if p.is_dir() and isinstance(data, dict) and "agents" in data and "metrics" in data:
+                    continue  # a plan or schedule beside the messages (run --out writes plan.json)
                 items = data if isinstance(data, list) else [data]
                 out += [(f"{f}" if len(items) == 1 else f"{f}[{i}]", None, m, False) for i, m in enumerate(items)]
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
