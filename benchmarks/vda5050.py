@@ -188,7 +188,7 @@ def latency(n_agvs: int) -> None:
              "--broker", f"mqtt://127.0.0.1:{port}", "--timeout", "120"],
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         while not all(tr.online and tr.state is not None for tr in master.tracks.values()):
-            master._drain(0.05)
+            master.pump(0.05)
         t0 = time.perf_counter()
         master.step(time.monotonic())
         t_step = time.perf_counter() - t0

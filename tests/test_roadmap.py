@@ -277,3 +277,29 @@ def test_fcfs_baseline_schedule_is_conflict_free_and_improvement_never_worse(see
     assert best.solved
     assert check_roadmap_schedule(best.to_dict(), rm, 1.0) == []
     assert best.metrics()["makespan"] <= max(p.cost for p in plans)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_order_keeping_execution_with_delays_is_conflict_free(seed):
+    from agvplan.roadmap.execute import execute_plan
+
+    rng = np.random.default_rng(200 + seed)
+    blocked = rng.random((8, 10)) < 0.15
+    rm = roadmap_from_grid(GridMap(blocked, "r", connectivity=8), 2.0)
+    ids = [n.id for n in rm.nodes]
+    perm = rng.permutation(len(ids))
+    missions = [RoadMission(f"v{k}", ids[perm[k]], [ids[perm[10 + k]], ids[perm[20 + k]]], [1.0, 0.0])
+                for k in range(6)]
+    try:
+        res = plan_roadmap_fleet(rm, missions, tick=0.5, speed=1.0)
+    except InputError:
+        pytest.skip("an unreachable goal on this random map")
+    ran = execute_plan(res, np.random.default_rng(seed), delay_prob=0.5, delay_max=2.0)
+    doc = ran.to_dict()
+    assert check_roadmap_schedule(doc, rm, 1.0) == []
+    for before, after in zip(res.agents, ran.agents, strict=True):
+        assert after.solved == before.solved  # nobody stuck
+        if before.solved:
+            assert [v.node for v in after.visits] == [v.node for v in before.visits]
+            assert sum(after.durations) >= sum(before.durations)
+    assert any(sum(a.durations) > sum(b.durations) for a, b in zip(ran.agents, res.agents, strict=True))

@@ -299,7 +299,7 @@ class Master:
                 missing = [s for s, tr in self.tracks.items() if not (tr.online and tr.state)]
                 self.echo(f"timeout: vehicles never came online: {', '.join(missing)}")
                 return 1
-            self._drain(0.05)
+            self.pump(0.05)
         while not self.done():
             now = time.monotonic()
             if now > deadline:
@@ -307,10 +307,11 @@ class Master:
                 self.echo(f"timeout after {timeout:g} s: vehicles not done: {', '.join(late)}")
                 return 1
             self.step(now)
-            self._drain(0.02)
+            self.pump(0.02)
         return 1 if self.not_done else 0
 
-    def _drain(self, wait: float) -> None:
+    def pump(self, wait: float) -> None:
+        """Handle the messages that came in (waiting up to ``wait`` s for the first)."""
         try:
             item = self.inbox.get(timeout=wait)
         except queue.Empty:

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from agvplan.errors import InputError
+from agvplan.roadmap.execute import node_predecessors
 from agvplan.roadmap.fleet import RoadFleetResult
 from agvplan.roadmap.graph import RoadEdge, Roadmap, grid_node_id, roadmap_from_grid
 
@@ -157,17 +158,7 @@ def runs_from_schedule(doc: dict[str, Any]) -> list[AgvRun]:
 
 def predecessors(runs: list[AgvRun]) -> dict[tuple[int, int], tuple[int, int]]:
     """``(a, k) -> (b, j)``: the stay of another AGV that holds stay ``k``'s node just before it."""
-    at: dict[str, list[tuple[int, int, int]]] = {}
-    for a, run in enumerate(runs):
-        for k, node in enumerate(run.nodes):
-            at.setdefault(node, []).append((run.enter(k), a, k))
-    out: dict[tuple[int, int], tuple[int, int]] = {}
-    for stays in at.values():
-        stays.sort()
-        for (_, b, j), (_, a, k) in zip(stays, stays[1:], strict=False):
-            if a != b:
-                out[(a, k)] = (b, j)
-    return out
+    return node_predecessors([[(node, run.enter(k)) for k, node in enumerate(run.nodes)] for run in runs])
 
 
 def edge_between(roadmap: Roadmap, u: str, v: str) -> RoadEdge:
