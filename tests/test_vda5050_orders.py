@@ -190,3 +190,34 @@ def test_grid_schedule_of_agvplan_fleet_exports_valid_orders(tmp_path, capsys):
             b = [int(c) for c in e["endNodeId"].split("_")]
             assert layout.grid.move_legal(tuple(a), tuple(b))
             assert e["maxSpeed"] == 2.0
+
+
+def test_fleet_yaml_on_a_lif_map_plans_exports_and_validates(tmp_path, capsys):
+    from agvplan.roadmap import RoadEdge, Roadmap, RoadNode, dump_lif
+    from agvplan.vda5050.config import plan_fleet_file, uses_roadmap
+
+    pts = {"a": (0, 0), "b": (3, 0), "c": (6, 0), "d": (3, 3), "e": (3, -3)}
+    nodes = [RoadNode(k, x, y, "hall") for k, (x, y) in pts.items()]
+    pairs = [("a", "b"), ("b", "c"), ("b", "d"), ("b", "e")]
+    edges = [RoadEdge(f"{u}{v}", u, v, 3.0, 1.5) for u, v in pairs] + \
+        [RoadEdge(f"{v}{u}", v, u, 3.0, 1.5) for u, v in pairs]
+    dump_lif(Roadmap(nodes, edges, {"dock": ["c"], "store": ["d"]}, name="hall"), tmp_path / "hall.lif")
+    fleet = tmp_path / "fleet.yaml"
+    fleet.write_text(json.dumps({"map": "hall.lif", "vda5050": {"speed": 1.0, "tick": 0.5},
+                                 "agvs": [{"id": "v1", "start": "a", "goals": ["dock", "store"]},
+                                          {"id": "v2", "start": "e", "goals": ["a"]}]}))
+    assert uses_roadmap(fleet) and not uses_roadmap(tmp_path / "none.yaml")
+    res = plan_fleet_file(fleet)
+    assert res.solved
+    res.write_json(tmp_path / "schedule.json")
+    doc = json.loads((tmp_path / "schedule.json").read_text())
+    assert doc["map"].endswith("hall.lif") and doc["time_model"] == "length"
+    with pytest.raises(SystemExit) as exc:
+        main(["vda5050", "export", str(tmp_path / "schedule.json"), "--out", str(tmp_path / "o")])
+    assert exc.value.code == 0
+    with pytest.raises(SystemExit) as exc:
+        main(["vda5050", "validate", str(tmp_path / "o")])
+    assert exc.value.code == 0
+    first = json.loads(next((tmp_path / "o" / "v1").glob("0000-*.json")).read_text())
+    assert first["nodes"][0]["nodePosition"]["mapId"] == "hall"
+    assert all(e["maxSpeed"] == 1.0 for e in first["edges"])  # min(vehicle 1.0, edge 1.5)

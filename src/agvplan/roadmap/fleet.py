@@ -8,7 +8,7 @@ so that nobody plans through a parked vehicle.
 
 The schedule JSON has the grid schedule's keys ``map, connectivity, method, agents, metrics``
 (``connectivity`` is ``null``) plus ``time_model: "length"``, ``tick`` (seconds) and ``park``
-(whether AGVs stay at their final goals); an agent's
+(whether AGVs stay at their final goals), and ``cell_size`` when the map is a grid; an agent's
 ``path`` lists its stays ``[node id, arrival tick, departure tick or null]``.
 """
 
@@ -75,6 +75,8 @@ class RoadFleetResult:
     map_ref: str = ""
     method: str = "sipp"
     park: bool = True
+    #: metres per cell when the roadmap is a grid's (written so that the map can be rebuilt)
+    cell_size: float | None = None
 
     @property
     def solved(self) -> bool:
@@ -120,6 +122,7 @@ class RoadFleetResult:
             "time_model": "length",
             "tick": self.tick,
             "park": self.park,
+            **({"cell_size": self.cell_size} if self.cell_size is not None else {}),
             "agents": agents,
             "metrics": self.metrics(),
         }

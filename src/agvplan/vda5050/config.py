@@ -23,16 +23,17 @@ import re
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from pydantic import Field, ValidationError
 
 from agvplan.errors import InputError
 from agvplan.io.yamlfile import read_yaml_mapping
 from agvplan.options import Options, build_options, validation_message
-from agvplan.roadmap.fleet import RoadMission
+from agvplan.roadmap.fleet import RoadFleetResult, RoadMission, plan_roadmap_fleet
 from agvplan.roadmap.graph import Roadmap, grid_node_id
 from agvplan.vda5050.plan import resolve_roadmap
 
-__all__ = ["Vda5050Options", "RoadFleet", "load_vda_fleet", "check_serial"]
+__all__ = ["Vda5050Options", "RoadFleet", "load_vda_fleet", "load_target", "uses_roadmap", "plan_fleet_file", "check_serial"]
 
 _SERIAL = re.compile(r"^[A-Za-z0-9_.:\-]+$")
 
@@ -52,8 +53,10 @@ class RoadFleet:
     """A roadmap, the missions on it and the VDA 5050 options."""
 
     def __init__(self, roadmap: Roadmap, missions: list[RoadMission], options: Vda5050Options,
-                 source: str = "") -> None:
+                 source: str = "", map_ref: str = "", grid: bool = False) -> None:
         self.roadmap, self.missions, self.options, self.source = roadmap, missions, options, source
+        #: the map file (as a schedule's ``map`` names it) and whether it is a grid
+        self.map_ref, self.grid = map_ref or source, grid
 
 
 def check_serial(agv_id: str) -> str:
@@ -106,4 +109,56 @@ def load_vda_fleet(path: str | Path, overrides: dict[str, Any] | None = None) ->
                                     vehicle_type=a.get("vehicle_type", opts.vehicle_type)))
     if not opts.map_id:
         opts.map_id = roadmap.name
-    return RoadFleet(roadmap, missions, opts, str(path))
+    ref = str(path.parent / map_ref) if (path.parent / map_ref).exists() else map_ref
+    return RoadFleet(roadmap, missions, opts, str(path), ref, grid)
+
+
+def load_target(target: str | Path, vehicles: int = 4, seed: int = 0) -> RoadFleet:
+    """A fleet YAML, or a LIF / openTCS file with ``vehicles`` AGVs on random missions (two
+    stations each, then back to the start)."""
+    from agvplan.roadmap import is_roadmap_file, load_roadmap
+
+    p = Path(target)
+    if p.suffix.lower() in (".yaml", ".yml"):
+        return load_vda_fleet(p)
+    if not is_roadmap_file(p):
+        raise InputError(f"{p}: give a fleet YAML, a LIF file or an openTCS plant model")
+    rm = load_roadmap(p)
+    if vehicles < 1:
+        raise InputError(f"--vehicles must be >= 1, got {vehicles}")
+    stations = sorted(rm.stations)
+    busy = {n for s in stations for n in rm.stations[s]}
+    free = [n.id for n in rm.nodes if n.id not in busy]
+    if not stations or len(free) < vehicles:
+        raise InputError(f"{p}: needs stations and {vehicles} nodes off the stations for {vehicles} vehicles")
+    rng = np.random.default_rng(seed)
+    types = sorted(rm.vehicle_types())
+    starts = [free[i] for i in rng.choice(len(free), size=vehicles, replace=False)]
+    missions = [RoadMission(f"agv{k}", s, [stations[int(rng.integers(len(stations)))] for _ in range(2)] + [s],
+                            [2.0, 2.0, 0.0], vehicle_type=types[0] if types else None)
+                for k, s in enumerate(starts)]
+    return RoadFleet(rm, missions, Vda5050Options(map_id=rm.name), str(p))
+
+
+def uses_roadmap(target: str | Path) -> bool:
+    """Whether ``target`` is a LIF / openTCS file, or a fleet YAML whose ``map`` is one."""
+    from agvplan.roadmap import is_roadmap_file
+
+    p = Path(target)
+    if p.suffix.lower() not in (".yaml", ".yml"):
+        return is_roadmap_file(p)
+    if not p.is_file():
+        return False
+    ref = read_yaml_mapping(p, "fleet").get("map")
+    return isinstance(ref, str) and (is_roadmap_file(p.parent / ref) or is_roadmap_file(ref))
+
+
+def plan_fleet_file(target: str | Path, *, vehicles: int = 4, seed: int = 0) -> RoadFleetResult:
+    """Plan a fleet YAML (grid or roadmap map) or a LIF / openTCS file (``vehicles`` AGVs on
+    random station missions) on its roadmap; ``.to_dict()`` is the schedule JSON."""
+    fleet = load_target(target, vehicles, seed)
+    o = fleet.options
+    result = plan_roadmap_fleet(fleet.roadmap, fleet.missions, tick=o.tick, speed=o.speed,
+                                vehicle_type=o.vehicle_type, map_ref=fleet.map_ref)
+    result.cell_size = o.cell_size if fleet.grid else None
+    return result

@@ -30,7 +30,7 @@ def export_schedule(schedule: str | Path, out: str | Path, options: Vda5050Optio
         raise InputError(f"{path}: not valid JSON: {exc}") from None
     if not isinstance(doc, dict) or "map" not in doc:
         raise InputError(f"{path}: not a schedule JSON (no 'map')")
-    roadmap = resolve_roadmap(str(doc["map"]), path.parent, opts.cell_size)
+    roadmap = resolve_roadmap(str(doc["map"]), path.parent, float(doc.get("cell_size", opts.cell_size)))
     runs = runs_from_schedule(doc)
     for r in runs:
         check_serial(r.id)

@@ -28,40 +28,13 @@ import numpy as np
 from agvplan.errors import InputError
 from agvplan.io.atomic import atomic_write_text
 from agvplan.roadmap.fleet import RoadMission, plan_roadmap_fleet
-from agvplan.vda5050.config import RoadFleet, Vda5050Options, check_serial, load_vda_fleet
+from agvplan.vda5050.config import RoadFleet, check_serial, load_target
 from agvplan.vda5050.mqtt import INTERFACE, connect_client, parse_broker, topic
 from agvplan.vda5050.orders import Header, OrderFactory
 from agvplan.vda5050.plan import runs_from_result
 from agvplan.vda5050.vehicle import SimVehicle
 
-__all__ = ["load_target", "run_master", "run_vehicles", "Master"]
-
-
-def load_target(target: str | Path, vehicles: int = 4, seed: int = 0) -> RoadFleet:
-    """A fleet YAML, or a LIF / openTCS file with ``vehicles`` AGVs on random missions (two
-    stations each, then back to the start)."""
-    from agvplan.roadmap import is_roadmap_file, load_roadmap
-
-    p = Path(target)
-    if p.suffix.lower() in (".yaml", ".yml"):
-        return load_vda_fleet(p)
-    if not is_roadmap_file(p):
-        raise InputError(f"{p}: give a fleet YAML, a LIF file or an openTCS plant model")
-    rm = load_roadmap(p)
-    if vehicles < 1:
-        raise InputError(f"--vehicles must be >= 1, got {vehicles}")
-    stations = sorted(rm.stations)
-    busy = {n for s in stations for n in rm.stations[s]}
-    free = [n.id for n in rm.nodes if n.id not in busy]
-    if not stations or len(free) < vehicles:
-        raise InputError(f"{p}: needs stations and {vehicles} nodes off the stations for {vehicles} vehicles")
-    rng = np.random.default_rng(seed)
-    types = sorted(rm.vehicle_types())
-    starts = [free[i] for i in rng.choice(len(free), size=vehicles, replace=False)]
-    missions = [RoadMission(f"agv{k}", s, [stations[int(rng.integers(len(stations)))] for _ in range(2)] + [s],
-                            [2.0, 2.0, 0.0], vehicle_type=types[0] if types else None)
-                for k, s in enumerate(starts)]
-    return RoadFleet(rm, missions, Vda5050Options(map_id=rm.name), str(p))
+__all__ = ["load_target", "run_master", "run_vehicles", "Master", "start_sim_vehicles"]
 
 
 @dataclass
@@ -110,7 +83,8 @@ class Master:
     def _plan(self, missions: list[RoadMission]) -> None:
         o = self.opts
         self.result = plan_roadmap_fleet(self.fleet.roadmap, missions, tick=o.tick, speed=o.speed,
-                                         vehicle_type=o.vehicle_type, map_ref=self.fleet.source)
+                                         vehicle_type=o.vehicle_type, map_ref=self.fleet.map_ref)
+        self.result.cell_size = o.cell_size if self.fleet.grid else None
         self.runs = runs_from_result(self.result)
         self.index = {r.id: a for a, r in enumerate(self.runs)}
         self.factory = OrderFactory(self.fleet.roadmap, self.runs, self.header, o.map_id, o.speed,
