@@ -15,7 +15,8 @@
    vehicle leaves the map when it reaches its final station (``park=False``: on Demo-01's one-way
    paths a vehicle parked for ever on a point blocks everybody behind it). The baseline can
    deadlock; then it has no makespan.
-3. ``--schedules N``: orders from N random schedules validated (the property test's large form).
+3. ``--schedules N`` (instead of 1 and 2): orders from N random schedules (those of the property
+   test, every other one without the first-come first-served candidate) validated.
 """
 
 from __future__ import annotations
@@ -219,7 +220,7 @@ def schedules(n: int) -> None:
     v = Validator()
     t0 = time.perf_counter()
     for seed in range(n):
-        rm, res = random_plan(seed, 1 + seed % 5, (0.1, 0.5, 1.0)[seed % 3])
+        rm, res = random_plan(seed, 1 + seed % 5, (0.1, 0.5, 1.0)[seed % 3], improve=seed % 2 == 0)
         f = OrderFactory(rm, runs_from_schedule(res.to_dict()), Header("agvplan"), "p", 1.5)
         for _, topic, m in offline_messages(f, 0.5):
             v.check(m, topic)
@@ -233,10 +234,11 @@ def main() -> None:
     ap.add_argument("--agvs", type=int, default=50)
     ap.add_argument("--schedules", type=int, default=0)
     a = ap.parse_args()
-    latency(a.agvs)
-    demo01(a.seeds)
     if a.schedules:
         schedules(a.schedules)
+        return
+    latency(a.agvs)
+    demo01(a.seeds)
 
 
 if __name__ == "__main__":

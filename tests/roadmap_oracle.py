@@ -55,7 +55,8 @@ def check_roadmap_schedule(doc: dict[str, Any], roadmap: Any, speed: float) -> l
     edges_held: dict[frozenset, list[tuple[float, float, str]]] = {}
     for a in doc["agents"]:
         path = a["path"]
-        if a.get("status", "solved") != "solved":
+        if a.get("status", "solved") != "solved":  # it waits at its start for ever
+            holds.setdefault(roadmap.resolve(a["start"]), []).append((0.0, INF, a["id"]))
             continue
         if path[0][0] != roadmap.resolve(a["start"]):
             errors.append(f"{a['id']}: does not start at its start")

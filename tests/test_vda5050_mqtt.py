@@ -292,3 +292,20 @@ def test_bad_inputs_of_run(tmp_path, capsys, broker):
         assert exc.value.code == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and expect in err[0], err
+
+
+def test_vehicles_command_in_its_own_process(broker, tmp_path, capsys):
+    url, _ = broker
+    fleet = terminal_fleet(tmp_path, 3, 3, "ownproc")
+    proc = subprocess.Popen([str(Path(sys.executable).with_name("agvplan")), "vda5050", "vehicles", str(fleet),
+                             "--broker", url, "--timeout", "40", "--time-scale", "40"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        with pytest.raises(SystemExit) as exc:
+            main(["vda5050", "run", str(fleet), "--broker", url, "--timeout", "30", "--time-scale", "40"])
+    finally:
+        proc.terminate()
+        proc.wait(10)
+    out = capsys.readouterr().out
+    assert exc.value.code == 0, out
+    assert "3 vehicles, 9/9 missions done" in out

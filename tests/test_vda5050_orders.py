@@ -21,7 +21,7 @@ from agvplan.vda5050.plan import runs_from_schedule
 from agvplan.vda5050.validate import Validator
 
 
-def random_plan(seed: int, n_agents: int, tick: float):
+def random_plan(seed: int, n_agents: int, tick: float, improve: bool = True):
     rng = np.random.default_rng(seed)
     blocked = rng.random((7, 9)) < 0.15
     rm = roadmap_from_grid(GridMap(blocked, "p", connectivity=int(rng.choice([4, 8]))), 2.0)
@@ -39,7 +39,7 @@ def random_plan(seed: int, n_agents: int, tick: float):
     perm = rng.permutation(len(ids))
     missions = [RoadMission(f"agv{k}", ids[perm[k]], [ids[perm[n_agents + 2 * k]], ids[perm[n_agents + 2 * k + 1]]],
                             [float(rng.integers(0, 2)), 0.0]) for k in range(n_agents)]
-    return rm, plan_roadmap_fleet(rm, missions, tick=tick, speed=1.5)
+    return rm, plan_roadmap_fleet(rm, missions, tick=tick, speed=1.5, improve=improve)
 
 
 def released_at(messages, tick):

@@ -9,7 +9,9 @@ so that nobody plans through a parked vehicle.
 The schedule JSON has the grid schedule's keys ``map, connectivity, method, agents, metrics``
 (``connectivity`` is ``null``) plus ``time_model: "length"``, ``tick`` (seconds) and ``park``
 (whether AGVs stay at their final goals), and ``cell_size`` when the map is a grid; an agent's
-``path`` lists its stays ``[node id, arrival tick, departure tick or null]``.
+``path`` lists its stays ``[node id, arrival tick, departure tick or null]`` (empty, with
+``"status": "failed"``, for an AGV without a plan). ``conflicts_resolved`` has the grid
+schedule's keys, all 0 (SIPP never creates a conflict to resolve).
 """
 
 from __future__ import annotations
@@ -94,7 +96,7 @@ class RoadFleetResult:
             "sum_of_costs": sum(a.cost for a in done),
             "sum_of_costs_lower_bound": int(sum(self.lower_bounds)),
             "total_wait": sum(a.cost - sum(a.durations) for a in done),
-            "conflicts_resolved": {},
+            "conflicts_resolved": dict.fromkeys(("node", "swap", "crossing", "by_wait", "by_reroute"), 0),
             "planning_time_s": round(self.planning_time_s, 6),
         }
 
@@ -107,7 +109,7 @@ class RoadFleetResult:
                 "id": m.id,
                 "start": m.start,
                 "goal": m.goals[-1],
-                "path": [[nid[v.node], v.arrive, v.depart] for v in a.visits],
+                "path": [[nid[v.node], v.arrive, v.depart] for v in a.visits] if a.solved else [],
             }
             if len(m.goals) > 1:
                 d["goals"] = list(m.goals)
