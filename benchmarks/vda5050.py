@@ -217,15 +217,20 @@ def schedules(n: int) -> None:
     from agvplan.vda5050.validate import Validator
     from test_vda5050_orders import random_plan
 
-    v = Validator()
+    count, violations = 0, []
     t0 = time.perf_counter()
     for seed in range(n):
         rm, res = random_plan(seed, 1 + seed % 5, (0.1, 0.5, 1.0)[seed % 3], improve=seed % 2 == 0)
         f = OrderFactory(rm, runs_from_schedule(res.to_dict()), Header("agvplan"), "p", 1.5)
+        v = Validator()  # one per schedule: the serial numbers repeat across schedules
         for _, topic, m in offline_messages(f, 0.5):
-            v.check(m, topic)
-    print(f"{n} random schedules: {v.count} messages, {len(v.violations)} violations "
+            v.check(m, topic, f"schedule {seed}")
+        count += v.count
+        violations += v.violations
+    print(f"{n} random schedules: {count} messages, {len(violations)} violations "
           f"({time.perf_counter() - t0:.1f} s)")
+    for line in violations[:5]:
+        print(line)
 
 
 def main() -> None:
