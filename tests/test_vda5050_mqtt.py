@@ -76,8 +76,10 @@ def broker(tmp_path_factory, request):
         if not wait_port(port, proc):
             pytest.skip(f"{name} did not start")
         reporter = request.config.pluginmanager.get_plugin("terminalreporter")
-        if reporter is not None:
-            reporter.write_line(f"\nVDA 5050 tests: MQTT broker {name} on 127.0.0.1:{port}")
+        capman = request.config.pluginmanager.get_plugin("capturemanager")
+        if reporter is not None and capman is not None:
+            with capman.global_and_fixture_disabled():
+                reporter.write_line(f"\nVDA 5050 tests: MQTT broker {name} on 127.0.0.1:{port}")
         yield f"mqtt://127.0.0.1:{port}", name
     finally:
         proc.terminate()
