@@ -221,3 +221,62 @@ def test_fleet_yaml_on_a_lif_map_plans_exports_and_validates(tmp_path, capsys):
     first = json.loads(next((tmp_path / "o" / "v1").glob("0000-*.json")).read_text())
     assert first["nodes"][0]["nodePosition"]["mapId"] == "hall"
     assert all(e["maxSpeed"] == 1.0 for e in first["edges"])  # min(vehicle 1.0, edge 1.5)
+
+
+class FakeClient:
+    """Collects what the master publishes (no broker: the re-plan logic alone)."""
+
+    def __init__(self) -> None:
+        self.sent: list[tuple[str, dict]] = []
+
+    def publish(self, topic, payload, qos=0):
+        self.sent.append((topic, json.loads(payload)))
+
+
+def test_master_replans_with_cancel_order_when_a_vehicle_deviates(tmp_path):
+    from agvplan.roadmap import RoadEdge, Roadmap, RoadNode, dump_lif
+    from agvplan.vda5050.master import Master, load_target
+
+    pts = {"a": (0, 0), "b": (2, 0), "c": (4, 0), "d": (6, 0), "x": (2, 2), "y": (4, 2)}
+    pairs = [("a", "b"), ("b", "c"), ("c", "d"), ("b", "x"), ("c", "y")]
+    edges = [RoadEdge(f"{u}{v}", u, v, 2.0) for u, v in pairs] + [RoadEdge(f"{v}{u}", v, u, 2.0) for u, v in pairs]
+    dump_lif(Roadmap([RoadNode(k, x, y, "m") for k, (x, y) in pts.items()], edges, name="m"), tmp_path / "m.lif")
+    fleet = tmp_path / "f.yaml"
+    fleet.write_text(json.dumps({"map": "m.lif", "agvs": [
+        {"id": "A", "start": "a", "goals": ["d"]}, {"id": "B", "start": "x", "goals": ["y"]}]}))
+    client = FakeClient()
+    lines: list[str] = []
+    master = Master(load_target(fleet), client, echo=lines.append)
+
+    def state(serial, node, seq=0, order="", upd=0, driving=False, actions=()):
+        msg = {"serialNumber": serial, "orderId": order, "orderUpdateId": upd, "lastNodeId": node,
+               "lastNodeSequenceId": seq, "driving": driving, "nodeStates": [], "actionStates": list(actions)}
+        master._receive(f"uagv/v2/agvplan/{serial}/state", msg)
+
+    for s, node in (("A", "a"), ("B", "x")):
+        master._receive(f"uagv/v2/agvplan/{s}/connection", {"connectionState": "ONLINE"})
+        state(s, node)
+    master.step(0.0)
+    orders = {m["serialNumber"]: m for t, m in client.sent if t.endswith("/order")}
+    assert set(orders) == {"A", "B"} and orders["A"]["orderId"] == "A-m0"
+    # A reports a node that is not the next stay of its plan: deviation
+    state("A", "d", 2, "A-m0", 0)
+    assert any("A deviated" in ln for ln in lines)
+    cancels = [m for t, m in client.sent if t.endswith("/instantActions")]
+    assert [m["serialNumber"] for m in cancels] == ["B"]
+    assert cancels[0]["actions"][0]["actionType"] == "cancelOrder"
+    master.step(0.1)  # B has not confirmed: no re-plan yet
+    assert master.replans == 0
+    aid = cancels[0]["actions"][0]["actionId"]
+    state("B", "x", 0, "B-m0", 0, actions=[{"actionId": aid, "actionStatus": "FINISHED"}])
+    master.step(0.2)
+    assert master.replans == 1
+    master.step(0.3)
+    new = [m for t, m in client.sent if t.endswith("B/order")][-1]
+    assert new["orderId"] == "B-m0-r1" and new["nodes"][0]["nodeId"] == "x"
+    assert new["nodes"][-1]["nodeId"] == "y"
+    assert master.not_done == {"A": [0]}
+    v = Validator()
+    for t, m in client.sent:
+        v.check(m, t.rsplit("/", 1)[-1])
+    assert v.violations == []
