@@ -376,6 +376,8 @@ def run_master(target: str | Path, broker: str, *, sim_vehicles: bool = False, t
 def run_vehicles(target: str | Path, broker: str, *, vehicles: int = 4, seed: int = 0,
                  time_scale: float = 1.0, timeout: float = 600.0) -> None:
     """``agvplan vda5050 vehicles``: simulated vehicles at the fleet's starts for ``timeout`` s."""
+    if not timeout > 0 or not time_scale > 0:
+        raise InputError("timeout and time scale must be > 0")
     host, port = parse_broker(broker)
     fleet = load_target(target, vehicles, seed)
     sims = start_sim_vehicles(fleet, host, port, seed=seed, time_scale=time_scale)
