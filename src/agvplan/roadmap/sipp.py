@@ -5,7 +5,8 @@ arrival of its move out of it (half-open tick intervals ``[enter, leave)``); a m
 ticks along ``u -> v`` departing at ``t`` thus holds both ``u`` and ``v`` over ``[t, t + d)``,
 and with them the edge (any other vehicle on that edge would hold one of its ends, so the node
 intervals cover edge and head-on conflicts). Two vehicles never hold one node at overlapping
-intervals. A vehicle parks at its final goal for ever (``leave = INF``).
+intervals. A vehicle parks at its final goal for ever (``leave = INF``). Edges that cross in the
+plane without a common node are not seen (LIF and openTCS layouts put a node at a crossing).
 
 States are ``(node, safe interval)`` labelled with the earliest arrival (Phillips & Likhachev
 2011); a move from ``u`` (interval ``[lo, hi)``, arrival ``a``) into ``v``'s interval
