@@ -23,6 +23,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from agvplan.errors import InputError
 from agvplan.io.atomic import atomic_write_text
 from agvplan.roadmap.graph import Roadmap
@@ -166,7 +168,7 @@ def _check_missions(roadmap: Roadmap, missions: list[RoadMission]) -> list[tuple
 
 def _plan_one(
     graph: TimedGraph, res: NodeReservations, start: int, goals: list[int], release: int,
-    services: list[int], dist: list[list[int]], retries: int = 8, park: bool = True,
+    services: list[int], dist: list[np.ndarray], retries: int = 8, park: bool = True,
 ) -> RoadAgentPlan | None:
     """Legs of one AGV in turn (each SIPP from where the last one ended); ``None`` if one fails.
 
@@ -286,7 +288,7 @@ class _Prepared:
     goals: list[int]
     services: list[int]
     release: int
-    dist: list[list[int]]
+    dist: list[np.ndarray]
     bound: int
     route_nodes: set[int]
 

@@ -8,9 +8,11 @@ long as the straight distance of its ends (then it is admissible and consistent)
 
 from __future__ import annotations
 
-import heapq
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+
+import numba as nb
+import numpy as np
 
 from agvplan.errors import InputError
 from agvplan.roadmap.graph import Roadmap
@@ -30,14 +32,30 @@ class TimedGraph:
     tick: float
     speed: float
     vehicle_type: str | None
+    _csr: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=dict)
+    _straight_ok: bool | None = None
+
+    def csr(self, reverse: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Successors (or with ``reverse`` predecessors) as arrays ``(offsets, targets, ticks)``
+        for the compiled searches."""
+        key = int(reverse)
+        if key not in self._csr:
+            adj = self.pred if reverse else self.succ
+            off = np.zeros(len(adj) + 1, np.int64)
+            off[1:] = np.cumsum([len(s) for s in adj])
+            tgt = np.array([v for s in adj for v, _, _ in s], np.int64)
+            dur = np.array([d for s in adj for _, _, d in s], np.int64)
+            self._csr[key] = (off, tgt, dur)
+        return self._csr[key]
 
     def heuristic(self, goal: int) -> list[int]:
         """Admissible lower bound of the ticks from every node to ``goal`` (module docstring)."""
         rm = self.roadmap
-        straight_ok = all(
-            e.length >= rm.straight_line(e.start, e.end) * (1 - 1e-9) for e in rm.edges
-        )
-        if not straight_ok:
+        if self._straight_ok is None:
+            self._straight_ok = all(
+                e.length >= rm.straight_line(e.start, e.end) * (1 - 1e-9) for e in rm.edges
+            )
+        if not self._straight_ok:
             return [0] * rm.n_nodes
         g = rm.nodes[goal]
         vmax = self.speed
@@ -69,42 +87,80 @@ def timed_graph(roadmap: Roadmap, *, speed: float, tick: float, vehicle_type: st
     return TimedGraph(roadmap, succ, pred, tick, speed, vehicle_type)
 
 
-def ticks_to(graph: TimedGraph, goal: int) -> list[int]:
-    """Fewest ticks from every node to ``goal`` (reverse Dijkstra); :data:`INF_TICKS` if none."""
-    dist = [INF_TICKS] * len(graph.succ)
-    dist[goal] = 0
-    heap = [(0, goal)]
-    while heap:
-        d, v = heapq.heappop(heap)
-        if d > dist[v]:
+@nb.njit(cache=True)
+def _search_kernel(off, tgt, dur, h, source, goal, inf):  # pragma: no cover - compiled
+    """A* (Dijkstra with ``h = 0`` and ``goal = -1``) on a CSR graph with binary-heap arrays.
+    Returns the distances and the parents."""
+    n = off.shape[0] - 1
+    dist = np.full(n, inf, np.int64)
+    parent = np.full(n, -1, np.int64)
+    closed = np.zeros(n, np.bool_)
+    cap = 1024
+    hk = np.empty(cap, np.int64)
+    hv = np.empty(cap, np.int64)
+    size = 1
+    hk[0], hv[0] = h[source], source
+    dist[source] = 0
+    while size > 0:
+        u = hv[0]
+        size -= 1
+        hk[0], hv[0] = hk[size], hv[size]
+        i = 0
+        while True:
+            c = 2 * i + 1
+            if c >= size:
+                break
+            if c + 1 < size and (hk[c + 1] < hk[c] or (hk[c + 1] == hk[c] and hv[c + 1] < hv[c])):
+                c += 1
+            if hk[c] > hk[i] or (hk[c] == hk[i] and hv[c] >= hv[i]):
+                break
+            hk[i], hk[c] = hk[c], hk[i]
+            hv[i], hv[c] = hv[c], hv[i]
+            i = c
+        if closed[u]:
             continue
-        for u, _, w in graph.pred[v]:
-            if d + w < dist[u]:
-                dist[u] = d + w
-                heapq.heappush(heap, (d + w, u))
+        closed[u] = True
+        if u == goal:
+            break
+        for e in range(off[u], off[u + 1]):
+            v = tgt[e]
+            nd = dist[u] + dur[e]
+            if not closed[v] and nd < dist[v]:
+                dist[v] = nd
+                parent[v] = u
+                if size == cap:
+                    cap *= 2
+                    hk = np.concatenate((hk, np.empty(cap - size, np.int64)))
+                    hv = np.concatenate((hv, np.empty(cap - size, np.int64)))
+                hk[size], hv[size] = nd + h[v], v
+                i = size
+                size += 1
+                while i > 0:
+                    p = (i - 1) // 2
+                    if hk[i] > hk[p] or (hk[i] == hk[p] and hv[i] >= hv[p]):
+                        break
+                    hk[i], hk[p] = hk[p], hk[i]
+                    hv[i], hv[p] = hv[p], hv[i]
+                    i = p
+    return dist, parent
+
+
+def ticks_to(graph: TimedGraph, goal: int) -> np.ndarray:
+    """Fewest ticks from every node to ``goal`` (Dijkstra on the reversed edges);
+    :data:`INF_TICKS` where ``goal`` cannot be reached."""
+    off, tgt, dur = graph.csr(reverse=True)
+    dist, _ = _search_kernel(off, tgt, dur, np.zeros(len(off) - 1, np.int64), goal, -1, INF_TICKS)
     return dist
 
 
 def astar_route(graph: TimedGraph, start: int, goal: int) -> tuple[list[int], int] | None:
     """Fastest route ``start -> goal`` as (node indices, ticks), or ``None`` if unreachable."""
-    h = graph.heuristic(goal)
-    g = {start: 0}
-    parent: dict[int, int] = {}
-    heap = [(h[start], 0, start)]
-    closed: set[int] = set()
-    while heap:
-        _, gu, u = heapq.heappop(heap)
-        if u in closed:
-            continue
-        if u == goal:
-            path = [u]
-            while path[-1] != start:
-                path.append(parent[path[-1]])
-            return path[::-1], gu
-        closed.add(u)
-        for v, _, w in graph.succ[u]:
-            if v not in closed and gu + w < g.get(v, INF_TICKS):
-                g[v] = gu + w
-                parent[v] = u
-                heapq.heappush(heap, (gu + w + h[v], gu + w, v))
-    return None
+    off, tgt, dur = graph.csr()
+    h = np.asarray(graph.heuristic(goal), np.int64)
+    dist, parent = _search_kernel(off, tgt, dur, h, start, goal, INF_TICKS)
+    if dist[goal] >= INF_TICKS:
+        return None
+    path = [goal]
+    while path[-1] != start:
+        path.append(int(parent[path[-1]]))
+    return path[::-1], int(dist[goal])

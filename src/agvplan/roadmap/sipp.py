@@ -17,8 +17,10 @@ States are ``(node, safe interval)`` labelled with the earliest arrival (Phillip
 from __future__ import annotations
 
 import bisect
-import heapq
 from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
 
 from agvplan.roadmap.search import INF_TICKS, TimedGraph
 
@@ -39,12 +41,14 @@ class NodeReservations:
     """Reserved half-open tick intervals per node, sorted and disjoint per node."""
 
     def __init__(self, n_nodes: int) -> None:
+        self._arrays: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
         self.starts: list[list[int]] = [[] for _ in range(n_nodes)]
         self.ends: list[list[int]] = [[] for _ in range(n_nodes)]
         self.owner: list[list[object]] = [[] for _ in range(n_nodes)]
 
     def add(self, node: int, start: int, end: int, owner: object) -> None:
         """Reserve ``[start, end)`` of ``node`` (must not overlap a reservation)."""
+        self._arrays = None
         i = bisect.bisect_left(self.starts[node], start)
         self.starts[node].insert(i, start)
         self.ends[node].insert(i, end)
@@ -52,6 +56,7 @@ class NodeReservations:
 
     def remove_owner(self, owner: object) -> None:
         """Drop every reservation of ``owner``."""
+        self._arrays = None
         for n in range(len(self.starts)):
             keep = [i for i, o in enumerate(self.owner[n]) if o != owner]
             if len(keep) != len(self.owner[n]):
@@ -70,6 +75,24 @@ class NodeReservations:
             out.append((t, INF_TICKS))
         return out
 
+    def safe_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Every node's safe intervals for the compiled search: ``(offsets, lo, hi, node)`` with
+        the intervals of node ``i`` at ``offsets[i]:offsets[i + 1]`` (kept until a change)."""
+        if self._arrays is None:
+            lo: list[int] = []
+            hi: list[int] = []
+            node: list[int] = []
+            offsets = [0]
+            for i in range(len(self.starts)):
+                for a, b in self.safe(i):
+                    lo.append(a)
+                    hi.append(b)
+                    node.append(i)
+                offsets.append(len(lo))
+            self._arrays = (np.array(offsets, np.int64), np.array(lo, np.int64),
+                            np.array(hi, np.int64), np.array(node, np.int64))
+        return self._arrays
+
     def reserve_visits(self, visits: list[Visit], durations: list[int], owner: object, t_from: int = 0,
                        park: bool = True) -> None:
         """Reserve the stays of a vehicle: visit ``k`` holds its node over
@@ -86,13 +109,112 @@ class NodeReservations:
                 enter = v.depart
 
 
+@nb.njit(cache=True, inline="always")
+def _less(hf, hg, hs, i, j):  # pragma: no cover - compiled
+    """Heap order: f, then g, then the state number (node, then interval)."""
+    if hf[i] != hf[j]:
+        return hf[i] < hf[j]
+    if hg[i] != hg[j]:
+        return hg[i] < hg[j]
+    return hs[i] < hs[j]
+
+
+@nb.njit(cache=True)
+def _heap_swap(hf, hg, hs, i, j):  # pragma: no cover - compiled
+    hf[i], hf[j] = hf[j], hf[i]
+    hg[i], hg[j] = hg[j], hg[i]
+    hs[i], hs[j] = hs[j], hs[i]
+
+
+@nb.njit(cache=True)
+def _sipp_kernel(off, tgt, dur, soff, slo, shi, snode, h, start, t0, goal, service, final,
+                 not_before, max_expansions, inf):  # pragma: no cover - compiled
+    """SIPP over safe-interval states (module docstring). Returns the goal state (-1: none),
+    the parent state, the departure tick and the move ticks of every state."""
+    k_states = slo.shape[0]
+    best = np.full(k_states, inf, np.int64)
+    parent = np.full(k_states, -1, np.int64)
+    pdep = np.zeros(k_states, np.int64)
+    pdur = np.zeros(k_states, np.int64)
+    j0 = -1
+    for j in range(soff[start], soff[start + 1]):
+        if slo[j] <= t0 < shi[j]:
+            j0 = j
+            break
+    if j0 < 0:
+        return -1, parent, pdep, pdur
+    cap = 1024
+    hf = np.empty(cap, np.int64)
+    hg = np.empty(cap, np.int64)
+    hs = np.empty(cap, np.int64)
+    n = 1
+    hf[0], hg[0], hs[0] = t0 + h[start], t0, j0
+    best[j0] = t0
+    expansions = 0
+    while n > 0 and expansions < max_expansions:
+        a, st = hg[0], hs[0]
+        n -= 1
+        hf[0], hg[0], hs[0] = hf[n], hg[n], hs[n]
+        i = 0
+        while True:  # sift down
+            c = 2 * i + 1
+            if c >= n:
+                break
+            if c + 1 < n and _less(hf, hg, hs, c + 1, c):
+                c += 1
+            if not _less(hf, hg, hs, c, i):
+                break
+            _heap_swap(hf, hg, hs, i, c)
+            i = c
+        if best[st] < a:
+            continue
+        expansions += 1
+        u = snode[st]
+        hi = shi[st]
+        if u == goal:
+            if (final and hi == inf) or (not final and max(a, not_before) + service < hi):
+                return st, parent, pdep, pdur
+        for e in range(off[u], off[u + 1]):
+            v = tgt[e]
+            d = dur[e]
+            if h[v] >= inf:
+                continue
+            for j2 in range(soff[v], soff[v + 1]):
+                t = max(a, slo[j2])
+                if t + d > hi:
+                    break  # later intervals start later still
+                if t + d >= shi[j2]:
+                    continue
+                arr = t + d
+                if arr < best[j2]:
+                    best[j2] = arr
+                    parent[j2] = st
+                    pdep[j2] = t
+                    pdur[j2] = d
+                    if n == cap:
+                        cap *= 2
+                        hf = np.concatenate((hf, np.empty(cap - n, np.int64)))
+                        hg = np.concatenate((hg, np.empty(cap - n, np.int64)))
+                        hs = np.concatenate((hs, np.empty(cap - n, np.int64)))
+                    hf[n], hg[n], hs[n] = arr + h[v], arr, j2
+                    i = n
+                    n += 1
+                    while i > 0:  # sift up
+                        p = (i - 1) // 2
+                        if not _less(hf, hg, hs, i, p):
+                            break
+                        _heap_swap(hf, hg, hs, i, p)
+                        i = p
+    return -1, parent, pdep, pdur
+
+
 def sipp_route(
     graph: TimedGraph,
     res: NodeReservations,
     start: int,
     t0: int,
     goal: int,
-    h: list[int],
+    h: np.ndarray | list[int],
     *,
     service: int = 0,
     final: bool = True,
@@ -106,54 +228,25 @@ def sipp_route(
     free for ever after the arrival; else for ``service`` ticks after
     ``max(arrival, not_before)`` (the AGV may wait at its goal until ``not_before``).
     """
-    safe = {start: res.safe(start)}
-    j0 = next((j for j, (lo, hi) in enumerate(safe[start]) if lo <= t0 < hi), None)
-    if j0 is None:
+    off, tgt, dur = graph.csr()
+    soff, slo, shi, snode = res.safe_arrays()
+    harr = np.asarray(h, dtype=np.int64)
+    st, parent, pdep, pdur = _sipp_kernel(
+        off, tgt, dur, soff, slo, shi, snode, harr, start, t0, goal, service, final,
+        not_before, max_expansions, INF_TICKS)
+    if st < 0:
         return None
-    best: dict[tuple[int, int], int] = {(start, j0): t0}
-    parent: dict[tuple[int, int], tuple[tuple[int, int], int, int]] = {}
-    heap = [(t0 + h[start], t0, start, j0)]
-    expansions = 0
-    while heap and expansions < max_expansions:
-        _, a, u, j = heapq.heappop(heap)
-        if best.get((u, j), INF_TICKS) < a:
-            continue
-        expansions += 1
-        hi = safe[u][j][1]
-        if u == goal and (hi == INF_TICKS if final else max(a, not_before) + service < hi):
-            return _unwind(parent, (u, j), a, t0)
-        for v, _, d in graph.succ[u]:
-            if h[v] >= INF_TICKS:
-                continue
-            if v not in safe:
-                safe[v] = res.safe(v)
-            for j2, (lo2, hi2) in enumerate(safe[v]):
-                t = max(a, lo2)
-                if t + d > hi:
-                    break  # later intervals start later still
-                if t + d >= hi2:
-                    continue
-                arr = t + d
-                if arr < best.get((v, j2), INF_TICKS):
-                    best[(v, j2)] = arr
-                    parent[(v, j2)] = ((u, j), t, d)
-                    heapq.heappush(heap, (arr + h[v], arr, v, j2))
-    return None
-
-
-def _unwind(
-    parent: dict, state: tuple[int, int], arrive: int, t0: int
-) -> tuple[list[Visit], list[int]]:
-    visits = [Visit(state[0], arrive)]
+    chain = [int(st)]
+    while parent[chain[-1]] >= 0:
+        chain.append(int(parent[chain[-1]]))
+    chain.reverse()
+    visits = [Visit(int(snode[chain[0]]), t0)]
     durations: list[int] = []
-    while state in parent:
-        prev, t, d = parent[state]
-        visits.append(Visit(prev[0], -1, t))
-        durations.append(d)
-        state = prev
-    visits.reverse()
-    durations.reverse()
-    visits[0].arrive = t0 if len(visits) > 1 else arrive
-    for k in range(1, len(visits)):
-        visits[k].arrive = visits[k - 1].depart + durations[k - 1]  # type: ignore[operator]
+    for prev, s2 in zip(chain, chain[1:], strict=False):
+        visits[-1].depart = int(pdep[s2])
+        durations.append(int(pdur[s2]))
+        visits.append(Visit(int(snode[s2]), int(pdep[s2] + pdur[s2])))
+        del prev
+    if len(visits) == 1:
+        visits[0].arrive = t0
     return visits, durations
