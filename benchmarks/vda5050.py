@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import heapq
-import json
 import os
 import shutil
 import socket
@@ -31,7 +30,6 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
@@ -143,7 +141,8 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def latency(n_agvs: int) -> None:
+def latency(n_agvs: int) -> tuple[float, float] | None:
+    """One latency run: (ms to build and publish, ms until a separate client has all)."""
     sys.path.insert(0, str(HERE.parents[1] / "tests"))
     from agvplan.vda5050.master import Master, load_target
     from agvplan.vda5050.mqtt import INTERFACE, connect_client
@@ -152,9 +151,10 @@ def latency(n_agvs: int) -> None:
     mosq = shutil.which("mosquitto") or "/usr/sbin/mosquitto"
     if not Path(mosq).exists():
         print("latency: mosquitto is not installed, skipped")
-        return
+        return None
     folder = Path(tempfile.mkdtemp())
     port = free_port()
+    result = None
     (folder / "m.conf").write_text(f"listener {port} 127.0.0.1\nallow_anonymous true\n")
     proc = subprocess.Popen([mosq, "-c", str(folder / "m.conf")], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
@@ -199,6 +199,7 @@ def latency(n_agvs: int) -> None:
         print(f"latency: {n} AGVs planned in {t_plan:.3f} s; first orders built and published in "
               f"{t_step * 1000:.1f} ms, all {n} received by a separate client {t_all * 1000:.1f} ms after "
               f"the release step began")
+        result = (t_step * 1000, t_all * 1000)
         vehicles.terminate()
         vehicles.wait(10)
         rec.close()
@@ -207,7 +208,7 @@ def latency(n_agvs: int) -> None:
     finally:
         proc.terminate()
         proc.wait(5)
-        _ = (threading, json)
+    return result
 
 
 def schedules(n: int) -> None:
@@ -237,12 +238,17 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--agvs", type=int, default=50)
+    ap.add_argument("--repeat", type=int, default=5, help="latency runs")
     ap.add_argument("--schedules", type=int, default=0)
     a = ap.parse_args()
     if a.schedules:
         schedules(a.schedules)
         return
-    latency(a.agvs)
+    runs = [r for r in (latency(a.agvs) for _ in range(a.repeat)) if r is not None]
+    if runs:
+        pub, got = zip(*runs, strict=True)
+        print(f"latency over {len(runs)} runs: published median {statistics.median(pub):.1f} ms "
+              f"(max {max(pub):.1f}), received median {statistics.median(got):.1f} ms (max {max(got):.1f})")
     demo01(a.seeds)
 
 

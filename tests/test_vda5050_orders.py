@@ -261,6 +261,7 @@ def test_master_replans_with_cancel_order_when_a_vehicle_deviates(tmp_path):
     assert set(orders) == {"A", "B"} and orders["A"]["orderId"] == "A-m0"
     # A reports a node that is not the next stay of its plan: deviation
     state("A", "d", 2, "A-m0", 0)
+    master.flush()
     assert any("A deviated" in ln for ln in lines)
     cancels = [m for t, m in client.sent if t.endswith("/instantActions")]
     assert [m["serialNumber"] for m in cancels] == ["B"]

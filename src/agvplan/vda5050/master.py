@@ -74,6 +74,7 @@ class Master:
         self.replans = 0
         self.cancelling: dict[str, str] = {}
         self.blocked: set[str] = set()
+        self.outbox: list[tuple[str, dict[str, Any]]] = []
         self.resend_after = 1.0  # s without the vehicle showing the last order
         self.resent = 0
         self.plan_doc: dict[str, Any] = {}
@@ -118,9 +119,18 @@ class Master:
         self.inbox.put((message.topic, msg, bool(message.retain)))
 
     def publish(self, serial: str, name: str, msg: dict[str, Any]) -> None:
-        t = topic(self.opts.manufacturer, serial, name)
-        self.client.publish(t, json.dumps(msg), qos=0)
-        self.log(t, msg)
+        """Queue a message; :meth:`flush` sends the queue (all payloads first, then the sends)."""
+        self.outbox.append((topic(self.opts.manufacturer, serial, name), msg))
+
+    def flush(self) -> None:
+        if not self.outbox:
+            return
+        batch, self.outbox = self.outbox, []
+        payloads = [json.dumps(m) for _, m in batch]
+        for (t, _), payload in zip(batch, payloads, strict=True):
+            self.client.publish(t, payload, qos=0)
+        for t, m in batch:
+            self.log(t, m)
 
     def _receive(self, t: str, msg: dict[str, Any], retained: bool = False) -> None:
         self.log(t, msg, retained)
@@ -218,6 +228,10 @@ class Master:
     # ------------------------------------------------------------------ release
     def step(self, now: float) -> None:
         """Send due orders and order updates."""
+        self._step(now)
+        self.flush()
+
+    def _step(self, now: float) -> None:
         if self.cancelling:
             if self._cancelled_all():
                 self._replan()
@@ -295,7 +309,8 @@ class Master:
             try:
                 self._receive(*self.inbox.get_nowait())
             except queue.Empty:
-                return
+                break
+        self.flush()  # cancelOrder messages of a lost vehicle
 
 
 class _JsonlLog:
