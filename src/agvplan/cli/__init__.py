@@ -62,7 +62,7 @@ def _root(
     local planning, multi-AGV time windows."""
 
 
-_MODULES = ("core", "demo", "paper", "dynamic", "fleet", "bench", "lifelong")
+_MODULES = ("core", "demo", "paper", "dynamic", "fleet", "bench", "lifelong", "vda5050")
 
 
 def _register_all() -> None:
