@@ -11,7 +11,7 @@ another AGV takes the other diagonal of the same 2x2 block in the same step.
 
 Stable one-step API (used by the lifelong planner; goals may change at every step)::
 
-    nxt = pibt_step(nbr, dist, pos, priority, tiebreak, width)
+    nxt = pibt_step(nbr, dist, pos, goals, priority, tiebreak, width)
 
 ``nbr``
     int32 ``(n_cells, 8)``: :meth:`agvplan.grid.GridMap.neighbor_table`.
@@ -20,6 +20,9 @@ Stable one-step API (used by the lifelong planner; goals may change at every ste
     current goal (negative where unreachable), e.g. rows of :func:`distance_table`.
 ``pos``
     int64 ``(n_agents,)``: the AGVs' flat cells now (distinct).
+``goals``
+    int64 ``(n_agents,)``: the AGVs' current goal cells (the swap rule does not count a dead
+    end where an AGV stands on its goal as a way out).
 ``priority``
     float64 ``(n_agents,)``: higher plans first; :func:`update_priorities` gives PIBT's rule.
 ``tiebreak``
@@ -69,10 +72,9 @@ def _crossing(width, occ_now, nxt, u, v):  # pragma: no cover - compiled
 
 
 @nb.njit(cache=True)
-def _pibt(i, nbr, dist, pos, tiebreak, width, occ_now, occ_next, nxt, cand, key):
-    # pragma: no cover - compiled
-    """PIBT(i): plan AGV ``i`` (and, by inheritance, the AGVs it pushes); False if it must stay
-    and could not keep its cell free of others."""
+def _candidates(i, nbr, dist, pos, tiebreak, cand, key):  # pragma: no cover - compiled
+    """Fill ``cand[i]`` with AGV ``i``'s neighbour cells and its own cell, nearest to its goal
+    first (ties by ``tiebreak``); returns their number."""
     u = pos[i]
     k = 0
     for d in range(8):
@@ -82,11 +84,11 @@ def _pibt(i, nbr, dist, pos, tiebreak, width, occ_now, occ_next, nxt, cand, key)
             k += 1
     cand[i, k] = u
     k += 1
-    for a in range(k):  # insertion sort by distance, then tie-break
+    for a in range(k):
         v = cand[i, a]
         dv = dist[i, v]
         key[i, a] = (dv if dv >= 0 else _FAR) + tiebreak[v]
-    for a in range(1, k):
+    for a in range(1, k):  # insertion sort, at most 9 entries
         kv = key[i, a]
         cv = cand[i, a]
         b = a - 1
@@ -96,30 +98,160 @@ def _pibt(i, nbr, dist, pos, tiebreak, width, occ_now, occ_next, nxt, cand, key)
             b -= 1
         key[i, b + 1] = kv
         cand[i, b + 1] = cv
-    for a in range(k):
-        v = cand[i, a]
-        if occ_next[v] >= 0:
+    return k
+
+
+@nb.njit(cache=True, inline="always")
+def _corridor_next(nbr, occ_now, goals, vp, vq):  # pragma: no cover - compiled
+    """The corridor walk behind ``vq`` seen from ``vp``: (number of ways on, the last one).
+
+    Dead ends holding an AGV parked on its goal do not count as a way on."""
+    n = 0
+    other = -1
+    for d in range(8):
+        u = nbr[vq, d]
+        if u < 0 or u == vp:
             continue
-        j = occ_now[v]
-        if j >= 0 and j != i and nxt[j] == u:  # swap
+        deg = 0
+        for e in range(8):
+            if nbr[u, e] >= 0:
+                deg += 1
+        k = occ_now[u]
+        if deg == 1 and k >= 0 and goals[k] == u:
             continue
-        if _crossing(width, occ_now, nxt, u, v):
-            continue
-        occ_next[v] = i
-        nxt[i] = v
-        if j < 0 or j == i:
+        n += 1
+        other = u
+    return n, other
+
+
+@nb.njit(cache=True)
+def _swap_required(nbr, dist, occ_now, goals, pusher, puller, vp, vq):  # pragma: no cover
+    """Whether ``pusher`` (at ``vp``) and ``puller`` (at ``vq``) must exchange their places
+    through a corridor: walking from ``vq`` away from ``vp`` while it brings ``pusher`` nearer
+    to its goal meets no side cell, and both want to pass each other."""
+    for _ in range(nbr.shape[0]):
+        if dist[pusher, vq] >= dist[pusher, vp]:
+            break
+        n, other = _corridor_next(nbr, occ_now, goals, vp, vq)
+        if n >= 2:
+            return False
+        if n <= 0:
+            break
+        vp = vq
+        vq = other
+    return dist[puller, vp] < dist[puller, vq] and (
+        dist[pusher, vp] == 0 or dist[pusher, vq] < dist[pusher, vp])
+
+
+@nb.njit(cache=True)
+def _swap_possible(nbr, occ_now, goals, vp0, vq0):  # pragma: no cover - compiled
+    """Whether pulling from ``vq0`` away from ``vp0`` reaches a side cell where two AGVs can
+    pass each other."""
+    vp, vq = vp0, vq0
+    for _ in range(nbr.shape[0]):
+        if vq == vp0:
+            return False
+        n, other = _corridor_next(nbr, occ_now, goals, vp, vq)
+        if n >= 2:
             return True
-        if nxt[j] < 0 and not _pibt(j, nbr, dist, pos, tiebreak, width, occ_now, occ_next, nxt,
-                                    cand, key):
-            continue
-        return True
-    occ_next[u] = i
-    nxt[i] = u
+        if n <= 0:
+            return False
+        vp = vq
+        vq = other
     return False
 
 
 @nb.njit(cache=True)
-def pibt_configure(nbr, dist, pos, order, tiebreak, width, occ_now, occ_next, nxt, cand, key):
+def _swap_partner(i, nbr, dist, pos, goals, occ_now, nxt, cand):  # pragma: no cover - compiled
+    """The AGV that ``i`` should pull behind it instead of pushing (-1 if none): the one on its
+    best cell when they must pass each other in a corridor, or a neighbour that must pass ``i``
+    one step later (the "clear" case)."""
+    u = pos[i]
+    best = cand[i, 0]
+    j = occ_now[best]
+    if (j >= 0 and j != i and nxt[j] < 0
+            and _swap_required(nbr, dist, occ_now, goals, i, j, u, best)
+            and _swap_possible(nbr, occ_now, goals, best, u)):
+        return j
+    if best != u:
+        for d in range(8):
+            w = nbr[u, d]
+            if w < 0:
+                continue
+            k = occ_now[w]
+            if (k >= 0 and best != pos[k]
+                    and _swap_required(nbr, dist, occ_now, goals, k, i, u, best)
+                    and _swap_possible(nbr, occ_now, goals, best, u)):
+                return k
+    return -1
+
+
+@nb.njit(cache=True)
+def _pibt(i0, nbr, dist, pos, goals, tiebreak, width, occ_now, occ_next, nxt, cand, key, stack):
+    # pragma: no cover - compiled
+    """PIBT(i0) with an explicit stack (numba cannot cache recursive functions): plan AGV ``i0``
+    and, by priority inheritance, the AGVs it pushes. False if ``i0`` had to stay put.
+
+    With the swap rule (LaCAM3's PIBT): an AGV that must pass another one in a corridor takes its
+    candidates in reverse order and pulls that AGV into its cell. ``stack`` is an int64
+    ``(n_agents, 4)`` work array: agent, next candidate, candidate count, swap partner.
+    """
+    stack[0, 0] = i0
+    stack[0, 1] = 0
+    stack[0, 2] = _candidates(i0, nbr, dist, pos, tiebreak, cand, key)
+    stack[0, 3] = _swap_partner(i0, nbr, dist, pos, goals, occ_now, nxt, cand)
+    sp = 1
+    ret = -1  # -1: frame entered or resumed without a child result; 0/1 child failed/succeeded
+    while sp > 0:
+        i = stack[sp - 1, 0]
+        a = stack[sp - 1, 1]
+        k = stack[sp - 1, 2]
+        u = pos[i]
+        if ret == 0:
+            a += 1
+        if ret != 1:
+            ret = -1
+            pushed = False
+            while a < k:
+                v = cand[i, k - 1 - a] if stack[sp - 1, 3] >= 0 else cand[i, a]
+                j = occ_now[v]
+                if (occ_next[v] >= 0 or (j >= 0 and j != i and nxt[j] == u)
+                        or _crossing(width, occ_now, nxt, u, v)):
+                    a += 1
+                    continue
+                occ_next[v] = i
+                nxt[i] = v
+                if j < 0 or j == i or nxt[j] >= 0:
+                    ret = 1
+                    break
+                stack[sp - 1, 1] = a  # priority inheritance: plan j, then come back here
+                stack[sp, 0] = j
+                stack[sp, 1] = 0
+                stack[sp, 2] = _candidates(j, nbr, dist, pos, tiebreak, cand, key)
+                stack[sp, 3] = _swap_partner(j, nbr, dist, pos, goals, occ_now, nxt, cand)
+                sp += 1
+                pushed = True
+                break
+            if pushed:
+                continue
+            stack[sp - 1, 1] = a
+        if ret == 1:
+            s = stack[sp - 1, 3]
+            if (s >= 0 and stack[sp - 1, 1] == 0 and nxt[s] < 0 and occ_next[u] < 0
+                    and not _crossing(width, occ_now, nxt, pos[s], u)):
+                occ_next[u] = s  # pull the swap partner into the cell left
+                nxt[s] = u
+        else:  # no candidate left: stay
+            occ_next[u] = i
+            nxt[i] = u
+            ret = 0
+        sp -= 1
+    return ret == 1
+
+
+@nb.njit(cache=True)
+def pibt_configure(nbr, dist, pos, goals, order, tiebreak, width, occ_now, occ_next, nxt, cand,
+                   key):
     # pragma: no cover - compiled
     """Complete a partial next configuration with PIBT (the configuration generator of LaCAM).
 
@@ -129,16 +261,18 @@ def pibt_configure(nbr, dist, pos, order, tiebreak, width, occ_now, occ_next, nx
     ``cand`` and ``key`` are ``(n_agents, 9)`` work arrays. Returns False when some AGV could not
     be planned (``nxt`` is then not a valid configuration).
     """
+    stack = np.empty((order.shape[0], 4), np.int64)
     for a in range(order.shape[0]):
         i = order[a]
         if nxt[i] < 0:
-            if not _pibt(i, nbr, dist, pos, tiebreak, width, occ_now, occ_next, nxt, cand, key):
+            if not _pibt(i, nbr, dist, pos, goals, tiebreak, width, occ_now, occ_next, nxt, cand,
+                         key, stack):
                 return False
     return True
 
 
 @nb.njit(cache=True)
-def pibt_step(nbr, dist, pos, priority, tiebreak, width):  # pragma: no cover - compiled
+def pibt_step(nbr, dist, pos, goals, priority, tiebreak, width):  # pragma: no cover - compiled
     """One PIBT step for every AGV (see the module docstring); returns the next cells."""
     n = pos.shape[0]
     n_cells = nbr.shape[0]
@@ -150,7 +284,8 @@ def pibt_step(nbr, dist, pos, priority, tiebreak, width):  # pragma: no cover - 
     cand = np.empty((n, 9), np.int64)
     key = np.empty((n, 9), np.float64)
     order = np.argsort(-priority, kind="mergesort")
-    pibt_configure(nbr, dist, pos, order, tiebreak, width, occ_now, occ_next, nxt, cand, key)
+    pibt_configure(nbr, dist, pos, goals, order, tiebreak, width, occ_now, occ_next, nxt, cand,
+                   key)
     return nxt
 
 
@@ -194,7 +329,8 @@ def _pibt_run(nbr, dist, starts, goals, width, max_steps, rng):  # pragma: no co
             occ_now[pos[i]] = i
         nxt[:] = -1
         order = np.argsort(-priority, kind="mergesort")
-        pibt_configure(nbr, dist, pos, order, tiebreak, width, occ_now, occ_next, nxt, cand, key)
+        pibt_configure(nbr, dist, pos, goals, order, tiebreak, width, occ_now, occ_next, nxt,
+                       cand, key)
         for i in range(n):
             occ_now[pos[i]] = -1
             occ_next[nxt[i]] = -1
