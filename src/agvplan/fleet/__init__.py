@@ -1,8 +1,9 @@
-"""Many AGVs: reservations, the improved time window ITW, SIPP, execution, container terminal.
+"""Many AGVs: reservations, ITW, SIPP, PIBT, LaCAM*, LNS refinement, execution, terminal.
 
 >>> from agvplan.fleet import plan_fleet, load_scen_instance  # doctest: +SKIP
 """
 
+from agvplan.fleet.config import METHODS, ORDERS, REROUTES, FleetConfig
 from agvplan.fleet.instance import (
     AgentSpec,
     FleetInstance,
@@ -10,7 +11,7 @@ from agvplan.fleet.instance import (
     load_scen_instance,
     make_instance,
 )
-from agvplan.fleet.itw import METHODS, ORDERS, REROUTES, plan_fleet
+from agvplan.fleet.plan import plan_fleet
 from agvplan.fleet.reservations import INF, Reservations
 from agvplan.fleet.schedule import AgentSchedule, FleetResult, find_conflicts
 
@@ -21,6 +22,7 @@ __all__ = [
     "REROUTES",
     "AgentSchedule",
     "AgentSpec",
+    "FleetConfig",
     "FleetInstance",
     "FleetResult",
     "Reservations",

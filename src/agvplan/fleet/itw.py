@@ -29,19 +29,16 @@ from typing import Any, cast
 import numpy as np
 
 from agvplan.errors import InputError
+from agvplan.fleet.config import FleetConfig
 from agvplan.fleet.instance import AgentSpec, FleetInstance, make_instance
 from agvplan.fleet.reservations import INF, Reservations
 from agvplan.fleet.schedule import AgentSchedule, FleetResult, find_conflicts
-from agvplan.fleet.sipp import chain_schedule, sipp_leg, step_distances
+from agvplan.fleet.sipp import chain_schedule, sipp_route, step_distances
 from agvplan.grid import GridMap
 from agvplan.planners.base import get_planner, make_planner
 from agvplan.result import Status
 
-__all__ = ["plan_fleet", "METHODS", "ORDERS", "REROUTES"]
-
-METHODS = ("itw", "sipp", "independent")
-ORDERS = ("release", "longest", "shortest", "given")
-REROUTES = ("detour", "sipp")
+__all__ = ["PrioritizedPlanner", "warm_up"]
 
 Cell = tuple[int, int]
 
@@ -152,47 +149,55 @@ def _goal_arrivals(arrivals: Sequence[int], goal_idx: list[int]) -> list[int]:
 
 
 # ------------------------------------------------------------------------------- the planner
-class _FleetPlanner:
+class PrioritizedPlanner:
+    """ITW, prioritized SIPP and independent routes on one instance (see the module docstring).
+
+    Parameters
+    ----------
+    inst : FleetInstance
+    cfg : FleetConfig
+        ``method`` must be ``itw``, ``sipp`` or ``independent``.
+    planner_params : dict
+        Parameters of ``cfg.planner``.
+    deadline : float, optional
+        ``time.perf_counter()`` value after which AGVs not yet planned are left unscheduled.
+    stop_on_fail : bool
+        Give up the pass at the first AGV that cannot be scheduled (the others stay unplanned).
+    """
+
     def __init__(
         self,
         inst: FleetInstance,
-        method: str,
-        planner: str,
-        planner_params: dict[str, Any],
-        reroute: str,
-        margin: int,
-        order: str,
-        w_max: int | None,
-        priority_swap: bool,
-        seed: int,
-        reserve_starts: bool = True,
-        restarts: int = 0,
+        cfg: FleetConfig,
+        planner_params: dict[str, Any] | None = None,
+        *,
+        deadline: float | None = None,
+        stop_on_fail: bool = False,
     ) -> None:
-        if method not in METHODS:
-            raise InputError(f"unknown method {method!r}; known: {', '.join(METHODS)}")
-        if reroute not in REROUTES:
-            raise InputError(f"unknown reroute {reroute!r}; known: {', '.join(REROUTES)}")
-        if order not in ORDERS:
-            raise InputError(f"unknown priority order {order!r}; known: {', '.join(ORDERS)}")
-        if margin < 0:
-            raise InputError(f"margin must be >= 0, got {margin}")
+        if cfg.method not in ("itw", "sipp", "independent"):
+            raise InputError(f"{cfg.method!r} is not a prioritized method")
         self.inst = inst
         self.grid = inst.grid
         self.nbr = self.grid.neighbor_table()
-        self.method = method
-        self.reroute = reroute
-        self.margin = int(margin)
-        self.order = order
-        self.w_max = 2 * max(self.grid.width, self.grid.height) if w_max is None else int(w_max)
-        self.priority_swap = priority_swap
-        self.reserve_starts = bool(reserve_starts)
-        if restarts < 0:
-            raise InputError(f"restarts must be >= 0, got {restarts}")
-        self.restarts = int(restarts)
-        self.rng = np.random.default_rng(seed)
-        router = _Router(planner, planner_params, self.rng)  # validates name and parameters
-        self.router = router if method in ("itw", "independent") else None
+        self.method = cfg.method
+        self.reroute = cfg.reroute
+        self.margin = int(cfg.margin)
+        self.order = cfg.order
+        g = self.grid
+        self.w_max = 2 * max(g.width, g.height) if cfg.w_max is None else int(cfg.w_max)
+        self.priority_swap = cfg.priority_swap
+        self.reserve_starts = bool(cfg.reserve_starts)
+        self.restarts = int(cfg.restarts)
+        self.deadline = deadline
+        self.stop_on_fail = stop_on_fail
+        self.rng = np.random.default_rng(cfg.seed)
+        router = _Router(cfg.planner, dict(planner_params or {}), self.rng)  # validates them
+        self.router = router if cfg.method in ("itw", "independent") else None
         self._dist_cache: dict[int, np.ndarray] = {}
+
+    def out_of_time(self) -> bool:
+        """Whether the deadline has passed."""
+        return self.deadline is not None and time.perf_counter() > self.deadline
 
     # -- distances (exact step counts; also the SoC lower bound)
     def dist(self, goal: int) -> np.ndarray:
@@ -216,32 +221,9 @@ class _FleetPlanner:
     def sipp_agent(self, res: Reservations, spec: AgentSpec):
         """SIPP leg by leg: (flat cells, their arrivals, the arrival time at every goal)."""
         g = self.grid
-        cells: list[int] = []
-        arrivals: list[int] = []
-        goal_times: list[int] = []
-        cur = g.index(*spec.start)
-        t_from, t0 = 0, spec.release  # at `cur` since t_from, may leave at t0
-        last = len(spec.goals) - 1
-        for i, (goal, s) in enumerate(zip(spec.goals, spec.services, strict=True)):
-            gi = g.index(*goal)
-            leg = sipp_leg(res, cur, gi, t_from=t_from, t0=t0, service=s, final=i == last,
-                           hdist=self.dist(gi))
-            if leg is None:
-                return None
-            lc, la = leg.cells.tolist(), leg.arrivals.tolist()
-            if cells:
-                lc, la = lc[1:], la[1:]
-            else:
-                la[0] = spec.release
-            cells.extend(lc)
-            arrivals.extend(la)
-            reached = int(leg.arrivals[-1])  # == t0 for a leg without moves (same cell)
-            goal_times.append(reached)
-            if len(leg.cells) > 1:
-                t_from = reached
-            cur = gi
-            t0 = reached + s
-        return cells, arrivals, goal_times
+        goals = [g.index(*q) for q in spec.goals]
+        return sipp_route(res, g.index(*spec.start), goals, spec.services, spec.release,
+                          [self.dist(q) for q in goals])
 
     def shortest_route(self, spec: AgentSpec) -> tuple[list[int], list[int]]:
         g = self.grid
@@ -278,10 +260,15 @@ class _FleetPlanner:
         out: list[AgentSchedule | None] = [None] * len(agents)
         stats = {"node": 0, "swap": 0, "crossing": 0, "by_wait": 0, "by_reroute": 0}
         blockers: dict[int, int] = {}
+        given_up = False
         for i in order:
             spec = agents[i]
             res.remove_agent(i)
             sched = AgentSchedule(spec)
+            if given_up or self.out_of_time():
+                res.add(i, np.array([g.index(*spec.start)]), np.array([0]), np.array([INF]))
+                out[i] = sched  # left unscheduled (status "failed")
+                continue
             chosen = None  # (cells, arrivals, arrival at each goal, how)
             base_cells: list[int] | None
             base_goals: list[int] | None
@@ -313,6 +300,7 @@ class _FleetPlanner:
                 b = self.blockers_on(res, route, i)
                 if b:
                     blockers[i] = b[0]
+                given_up = self.stop_on_fail
             else:
                 cells, arr, gtimes, how = chosen
                 res.add(i, *_visits(cells, arr))
@@ -438,7 +426,7 @@ class _FleetPlanner:
         order = self.order_of(routes)
         scheds, stats, blockers = self.run(order, routes)
         swapped = False
-        if blockers and self.priority_swap:
+        if blockers and self.priority_swap and not self.stop_on_fail and not self.out_of_time():
             new = list(order)
             for a, b in blockers.items():
                 new.remove(a)
@@ -447,6 +435,8 @@ class _FleetPlanner:
             if key(s2) > key(scheds):
                 scheds, stats, swapped = s2, st2, True
         for _ in range(self.restarts):  # random priority orders, keep the best plan
+            if self.out_of_time():
+                break
             perm = [int(i) for i in self.rng.permutation(len(agents))]
             s2, st2, _ = self.run(perm, routes)
             if key(s2) > key(scheds):
@@ -459,68 +449,10 @@ class _FleetPlanner:
         return res
 
 
-def plan_fleet(
-    instance: FleetInstance,
-    method: str = "itw",
-    *,
-    planner: str = "iaca-adpa",
-    planner_params: dict[str, Any] | None = None,
-    reroute: str = "detour",
-    margin: int = 0,
-    order: str = "release",
-    w_max: int | None = None,
-    priority_swap: bool = True,
-    reserve_starts: bool = True,
-    restarts: int = 0,
-    seed: int = 0,
-) -> FleetResult:
-    """Plan a fleet.
-
-    Parameters
-    ----------
-    instance : FleetInstance
-        Map and AGVs (see :mod:`agvplan.fleet.instance`).
-    method : {"itw", "sipp", "independent"}
-        ITW (SPEC 8.3), prioritized SIPP, or every AGV alone (conflicts reported, not resolved).
-    planner, planner_params
-        The registered spatial planner for ITW / independent routes (default ``iaca-adpa``,
-        SPEC 8.1) and its parameters.
-    reroute : {"detour", "sipp"}
-        ITW step (2): replan with ``planner`` around the blocking cells, or full-grid SIPP.
-    margin : int
-        Safety margin delta (SPEC 8.1); >= 1 forbids following.
-    order : {"release", "longest", "shortest", "given"}
-        Priority order: by release then longest route (SPEC 8.3), longest, shortest, as given.
-    w_max : int, optional
-        Wait above which ITW tries a detour; default ``2 * max(width, height)``.
-    priority_swap : bool
-        Retry once with every failed AGV moved before the AGV parked in its way.
-    reserve_starts : bool
-        Reserve every start cell for ever until its AGV is planned (SPEC 8.3, conservative);
-        ``False``: the other AGVs may pass a start once its AGV can have left it. A failed AGV
-        stays at its start for ever (reserved from then on); with ``False`` an AGV planned
-        before it may still pass that start, so a failed AGV must then be taken off the map.
-    restarts : int
-        Extra prioritized passes with random priority orders; the best plan is kept.
-    seed : int
-        Seed of the run's one generator (the planner seeds are drawn from it).
-
-    Returns
-    -------
-    FleetResult
-        Schedules and metrics; ``.to_dict()`` is the schedule JSON.
-    """
-    _warm_up()
-    return _FleetPlanner(
-        instance, method, planner, dict(planner_params or {}), reroute, margin, order, w_max,
-        priority_swap, seed, reserve_starts, restarts,
-    ).solve()
-
-
 _WARM = False
 
 
-def _warm_up() -> None:
+def warm_up() -> None:
     """Load (or compile) the SIPP and reservation kernels once per process, so that
     ``planning_time_s`` is planning time."""
     global _WARM
@@ -532,5 +464,6 @@ def _warm_up() -> None:
               AgentSpec(id="b", start=(2, 0), goals=[(0, 0)])]
     inst = make_instance(tiny, agents, "warm-up")
     for method in ("sipp", "itw"):
-        _FleetPlanner(inst, method, "iaca-adpa", {"ants": 2, "iterations": 2}, "sipp", 0,
-                      ORDERS[0], None, False, 0).solve()
+        cfg = FleetConfig(method=method, planner="iaca-adpa", reroute="sipp",
+                          priority_swap=False)
+        PrioritizedPlanner(inst, cfg, {"ants": 2, "iterations": 2}).solve()

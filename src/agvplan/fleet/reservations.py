@@ -26,7 +26,7 @@ import numpy as np
 
 from agvplan.grid import DIRECTIONS, GridMap
 
-__all__ = ["INF", "Reservations", "timeline_windows"]
+__all__ = ["INF", "Reservations", "flat_windows", "timeline_windows"]
 
 #: "Forever": the end of a parked AGV's window.
 INF = 1 << 30
@@ -105,6 +105,43 @@ def _insert(ws, we, wa, wc, cells, t_in, t_out, agent):  # pragma: no cover - co
         we[c, k] = t_out[i]
         wa[c, k] = agent
         wc[c] = n + 1
+
+
+@nb.njit(cache=True)
+def _remove(ws, we, wa, wc, cells, agent):  # pragma: no cover - compiled
+    for i in range(cells.shape[0]):
+        c = cells[i]
+        m = 0
+        for k in range(wc[c]):
+            if wa[c, k] != agent:
+                ws[c, m] = ws[c, k]
+                we[c, m] = we[c, k]
+                wa[c, m] = wa[c, k]
+                m += 1
+        for k in range(m, wc[c]):
+            wa[c, k] = -1
+        wc[c] = m
+
+
+@nb.njit(cache=True)
+def flat_windows(path):  # pragma: no cover - compiled
+    """Visits of a timed path of flat cells (``path[t]`` at step t), parked at its end:
+    ``(cells, t_in, t_out)`` with consecutive equal cells merged, the last ``t_out`` INF."""
+    n = path.shape[0]
+    cells = np.empty(n, np.int64)
+    t_in = np.empty(n, np.int64)
+    t_out = np.empty(n, np.int64)
+    m = 0
+    for t in range(n):
+        if m > 0 and cells[m - 1] == path[t]:
+            t_out[m - 1] = t
+        else:
+            cells[m] = path[t]
+            t_in[m] = t
+            t_out[m] = t
+            m += 1
+    t_out[m - 1] = INF
+    return cells[:m], t_in[:m], t_out[:m]
 
 
 @nb.njit(cache=True)
@@ -207,6 +244,16 @@ class Reservations:
     def add_path(self, agent: int, path: Sequence[tuple[int, int]], park: bool = True) -> None:
         """Reserve a timed path (``path[t]`` = cell at step t), parked at its end if ``park``."""
         self.add(agent, *timeline_windows(self.grid, path, park))
+
+    def add_flat(self, agent: int, path: np.ndarray) -> None:
+        """Reserve a timed path of flat cells (``path[t]`` at step t), parked at its end."""
+        self.add(agent, *flat_windows(np.ascontiguousarray(path, np.int64)))
+
+    def remove_cells(self, agent: int, cells: np.ndarray) -> None:
+        """Drop the windows of ``agent`` at ``cells`` (all the cells it visits: a faster
+        :meth:`remove_agent`)."""
+        _remove(self.ws, self.we, self.wa, self.wc, np.unique(np.asarray(cells, np.int64)),
+                int(agent))
 
     def remove_agent(self, agent: int) -> None:
         """Drop every window of ``agent``."""

@@ -18,6 +18,7 @@ from typing import Any
 from agvplan.conflicts import is_diagonal, other_diagonal
 from agvplan.fleet.instance import AgentSpec, FleetInstance
 from agvplan.io.atomic import atomic_write_text
+from agvplan.result import Status
 
 __all__ = [
     "AgentSchedule",
@@ -85,6 +86,9 @@ class FleetResult:
     #: with ``reserve_starts=False``: others may pass those starts, so a failed AGV is taken
     #: as never having entered (it waits in its depot).
     failed_on_map: bool = True
+    #: Outcome when a method decided it (``no_solution``: proven infeasible; ``timeout``);
+    #: otherwise ``solved`` or ``failed`` follow from the schedules.
+    status: Status | None = None
 
     @property
     def solved(self) -> bool:
@@ -96,8 +100,10 @@ class FleetResult:
     def metrics(self) -> dict[str, Any]:
         """The ``metrics`` object of the schedule JSON."""
         done = [a for a in self.agents if a.solved]
+        status = self.status or (Status.SOLVED if self.solved else Status.FAILED)
         m: dict[str, Any] = {
             "solved": self.solved,
+            "status": status.value,
             "n_agents": len(self.agents),
             "n_solved": len(done),
             "makespan": max((a.cost for a in done), default=0),

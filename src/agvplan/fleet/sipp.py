@@ -22,7 +22,7 @@ from agvplan.fleet.reservations import INF, Reservations, edge_conflict
 from agvplan.grid import GridMap
 from agvplan.planners._heap import heap_pop, heap_push_grow
 
-__all__ = ["step_distances", "sipp_leg", "chain_schedule", "LegResult"]
+__all__ = ["step_distances", "sipp_leg", "sipp_route", "chain_schedule", "timed_cells", "LegResult"]
 
 
 @nb.njit(cache=True, inline="always")
@@ -293,3 +293,54 @@ def chain_schedule(
         *res.arrays, res.width, res.margin, int(t_from), int(t0),
     )
     return None if arr.shape[0] == 0 else arr
+
+
+def sipp_route(
+    res: Reservations,
+    start: int,
+    goals: list[int],
+    services: list[int],
+    release: int,
+    hdists: list[np.ndarray],
+) -> tuple[list[int], list[int], list[int]] | None:
+    """SIPP leg after leg through ``goals`` (flat cells, ``services[k]`` steps at goal ``k``,
+    leaving the start no earlier than ``release``), parked at the last goal.
+
+    ``hdists[k]`` are the step distances to goal ``k``. Returns the visited flat cells, their
+    arrival times and the arrival time at every goal, or ``None``.
+    """
+    cells: list[int] = []
+    arrivals: list[int] = []
+    goal_times: list[int] = []
+    cur = int(start)
+    t_from, t0 = 0, int(release)  # at `cur` since t_from, may leave at t0
+    last = len(goals) - 1
+    for i, (gi, s) in enumerate(zip(goals, services, strict=True)):
+        leg = sipp_leg(res, cur, int(gi), t_from=t_from, t0=t0, service=int(s), final=i == last,
+                       hdist=hdists[i])
+        if leg is None:
+            return None
+        lc, la = leg.cells.tolist(), leg.arrivals.tolist()
+        if cells:
+            lc, la = lc[1:], la[1:]
+        else:
+            la[0] = int(release)
+        cells.extend(lc)
+        arrivals.extend(la)
+        reached = int(leg.arrivals[-1])  # == t0 for a leg without moves (same cell)
+        goal_times.append(reached)
+        if len(leg.cells) > 1:
+            t_from = reached
+        cur = int(gi)
+        t0 = reached + int(s)
+    return cells, arrivals, goal_times
+
+
+def timed_cells(cells, arrivals) -> np.ndarray:
+    """The timed path ``path[t]`` (flat cells, step 0 to the last arrival) of visits
+    ``cells[i]`` from ``arrivals[i]`` (the first from step 0) until the next arrival."""
+    arr = np.asarray(arrivals, np.int64)
+    reps = np.empty(len(arr), np.int64)
+    reps[:-1] = arr[1:] - np.concatenate(([0], arr[1:-1]))
+    reps[-1] = 1
+    return np.repeat(np.asarray(cells, np.int64), reps)

@@ -1,0 +1,175 @@
+"""The complete fleet methods: ``pibt``, ``lacam`` and the default ``auto``.
+
+``auto`` finds a first plan by the fastest route that schedules every AGV: prioritized SIPP,
+shortest route first, when it succeeds at once (it stops at its first failure and may use at
+most a quarter of the time limit), otherwise LaCAM* (complete: with no plan it ends with
+``no_solution``); then it refines that plan by LNS (:mod:`agvplan.fleet.lns`) until the time
+limit. ``lacam`` is LaCAM* alone (anytime: it improves its own plan until the limit, optimal
+for its sum of loss once its search space is exhausted); ``pibt`` is PIBT alone.
+
+The metrics add ``first_solution_s``, ``method_used`` (the stage that found the first plan) and
+``refinement``: ``[time_s, sum_of_costs]`` at the first plan and at every improvement.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from agvplan.errors import InputError
+from agvplan.fleet.config import FleetConfig
+from agvplan.fleet.instance import FleetInstance
+from agvplan.fleet.itw import PrioritizedPlanner
+from agvplan.fleet.lacam import LacamSearch
+from agvplan.fleet.lns import LnsRefiner, path_cost
+from agvplan.fleet.pibt import distance_table, pibt_solve
+from agvplan.fleet.schedule import AgentSchedule, FleetResult
+from agvplan.result import Status
+
+__all__ = ["solve_complete"]
+
+#: Called with (elapsed seconds, time limit, best sum of costs or None) during a run.
+Progress = Callable[[float, float, int | None], None]
+
+
+class _Run:
+    """One run of a complete method: the clock, the instance arrays and the refinement log."""
+
+    def __init__(self, inst: FleetInstance, cfg: FleetConfig, progress: Progress | None) -> None:
+        self.t0 = time.perf_counter()
+        self.inst = inst
+        self.cfg = cfg
+        self.deadline = self.t0 + cfg.time_limit
+        g = inst.grid
+        for a in inst.agents:
+            if len(a.goals) > 1 or a.release or any(a.services):
+                raise InputError(f"method {cfg.method!r} plans one goal per AGV without release "
+                                 f"or service times (AGV {a.id} has more); use sipp or itw")
+        if cfg.margin:
+            raise InputError(f"method {cfg.method!r} needs margin 0, got {cfg.margin}")
+        self.starts = np.array([g.index(*a.start) for a in inst.agents], np.int64)
+        self.goals = np.array([g.index(*a.goal) for a in inst.agents], np.int64)
+        self.dist = distance_table(g, self.goals)
+        self.lbs = [int(v) for v in self.dist[np.arange(len(self.starts)), self.starts]]
+        for a, lb in zip(inst.agents, self.lbs, strict=True):
+            if lb < 0:
+                raise InputError(f"AGV {a.id}: its goal is unreachable from its start")
+        self.rng = np.random.default_rng(cfg.seed)
+        self.progress = progress
+        self.log: list[list[float]] = []
+        self.first_s: float | None = None
+        self.used = ""
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.t0
+
+    def record(self, soc: int) -> None:
+        t = self.elapsed()
+        if self.first_s is None:
+            self.first_s = t
+        self.log.append([round(t, 4), int(soc)])
+        self.tick(soc)
+
+    def tick(self, soc: int | None = None) -> None:
+        if self.progress is not None:
+            self.progress(self.elapsed(), self.cfg.time_limit, soc)
+
+    def result(self, paths: list[np.ndarray] | None, status: Status) -> FleetResult:
+        g = self.inst.grid
+        scheds = []
+        for i, spec in enumerate(self.inst.agents):
+            s = AgentSchedule(spec, how=self.used)
+            if paths is not None:
+                p = paths[i][: path_cost(paths[i], int(self.goals[i])) + 1]
+                s.path = [g.cell(int(c)) for c in p]
+                s.arrivals = [len(p) - 1]
+                s.status = "solved"
+            scheds.append(s)
+        res = FleetResult(self.inst, self.cfg.method, scheds, self.lbs, failed_on_map=False)
+        res.conflicts_resolved = {"node": 0, "swap": 0, "crossing": 0, "by_wait": 0,
+                                  "by_reroute": 0}
+        res.planning_time_s = self.elapsed()
+        res.status = status
+        res.extra = {
+            "first_solution_s": None if self.first_s is None else round(self.first_s, 6),
+            "method_used": self.used or None,
+            "refinement": self.log,
+        }
+        return res
+
+
+def _columns(configs: np.ndarray) -> list[np.ndarray]:
+    return [np.ascontiguousarray(configs[:, i]) for i in range(configs.shape[1])]
+
+
+def _sipp_first(run: _Run) -> list[np.ndarray] | None:
+    """Prioritized SIPP, shortest first, given up at its first failure."""
+    cfg = run.cfg.model_copy(update={"method": "sipp", "order": "shortest",
+                                     "reserve_starts": False, "priority_swap": False,
+                                     "restarts": 0})
+    limit = min(run.deadline, run.t0 + run.cfg.time_limit / 4)
+    res = PrioritizedPlanner(run.inst, cfg, deadline=limit, stop_on_fail=True).solve()
+    if not all(a.solved for a in res.agents):
+        return None
+    g = run.inst.grid
+    return [np.array([g.index(*c) for c in a.path], np.int64) for a in res.agents]
+
+
+def _lacam(run: _Run, anytime: bool) -> tuple[list[np.ndarray] | None, Status]:
+    """LaCAM* until its first plan (``anytime``: on until the deadline or exhaustion)."""
+    search = LacamSearch(run.inst.grid, run.starts, run.goals, run.rng, dist=run.dist)
+    budget = 16
+    paths = None
+    while True:
+        t = time.perf_counter()
+        if t >= run.deadline:
+            return paths, Status.SOLVED if paths is not None else Status.TIMEOUT
+        code = search.run(budget)
+        dt = time.perf_counter() - t
+        budget = int(min(max(budget * (2 if dt < 0.01 else 1), 1), 1 << 16))
+        if code in ("found", "improved"):
+            paths = _columns(search.plan())
+            run.record(sum(path_cost(p, int(q)) for p, q in zip(paths, run.goals, strict=True)))
+            if not anytime:
+                return paths, Status.SOLVED
+        elif code in ("exhausted", "memory"):
+            if paths is None:
+                status = Status.NO_SOLUTION if code == "exhausted" else Status.FAILED
+                return None, status
+            return paths, Status.SOLVED
+        else:
+            run.tick()
+
+
+def solve_complete(inst: FleetInstance, cfg: FleetConfig,
+                   progress: Progress | None = None) -> FleetResult:
+    """Plan with ``cfg.method`` in ``("auto", "pibt", "lacam")`` (see the module docstring)."""
+    run = _Run(inst, cfg, progress)
+    paths: list[np.ndarray] | None = None
+    status = Status.SOLVED
+    if cfg.method == "pibt":
+        configs, ok = pibt_solve(inst.grid, run.starts, run.goals, run.rng, dist=run.dist)
+        if not ok:
+            return run.result(None, Status.FAILED)
+        run.used = "pibt"
+        paths = _columns(configs)
+        run.record(sum(path_cost(p, int(q)) for p, q in zip(paths, run.goals, strict=True)))
+        return run.result(paths, status)
+    if cfg.method == "auto":
+        paths = _sipp_first(run)
+        if paths is not None:
+            run.used = "sipp"
+            run.record(sum(len(p) - 1 for p in paths))
+    if paths is None:
+        run.used = "lacam"
+        paths, status = _lacam(run, anytime=cfg.method == "lacam")
+    if paths is None or cfg.method == "lacam" or not cfg.refine:
+        return run.result(paths, status)
+    lns = LnsRefiner(inst.grid, run.starts, run.goals, run.dist, paths, run.rng,
+                     size=cfg.lns_size)
+    if lns.sum_of_costs < run.log[-1][1]:
+        run.record(lns.sum_of_costs)
+    lns.run(run.deadline, run.record)
+    return run.result(lns.paths, Status.SOLVED)
