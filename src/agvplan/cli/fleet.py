@@ -19,7 +19,7 @@ from agvplan.errors import InputError
 
 __all__ = ["register"]
 
-_METHODS = "itw|sipp|independent"
+_METHODS = "auto|itw|sipp|independent|pibt|lacam"
 
 
 def _instance(target: str, scen: str | None, agents: int | None, connectivity: int | None):
@@ -66,6 +66,11 @@ def _summary(d: dict, title: str) -> None:
     if "conflicts" in m:
         c = m["conflicts"]
         typer.echo(f"conflicts found: node {c['node']}, swap {c['swap']}, crossing {c['crossing']}")
+    if m.get("method_used"):
+        typer.echo(f"first plan by {m['method_used']} in {m['first_solution_s']:.3f} s, "
+                   f"{len(m['refinement']) - 1} improvements")
+    if m.get("status") == "no_solution":
+        typer.echo("no solution: no conflict-free plan exists (the search space is exhausted)")
     failed = [str(a["id"]) for a in d["agents"] if not a["path"]]
     if failed:
         typer.echo(f"failed AGVs ({len(failed)}): {', '.join(failed[:20])}")
@@ -85,26 +90,85 @@ def _summary(d: dict, title: str) -> None:
                        f"{', '.join(str(i) for i in ex['unfinished'][:20])}")
 
 
+def _fleet_options(set_: list[str] | None, given: dict) -> tuple[dict, dict]:
+    """Split ``--set`` into fleet options (``fleet.NAME=VALUE``) and planner parameters
+    (``NAME=VALUE``); explicit flags (``given``, None when not given) win over ``--set``."""
+    from agvplan.cli.core import parse_set
+    from agvplan.options import parse_assignments
+
+    dotted = [s for s in set_ or [] if "." in s.partition("=")[0]]
+    plain = [s for s in set_ or [] if "." not in s.partition("=")[0]]
+    sections = parse_assignments(dotted)
+    unknown = sorted(set(sections) - {"fleet"})
+    if unknown:
+        raise InputError(f"unknown option section {unknown[0]!r} (fleet options: --set "
+                         f"fleet.NAME=VALUE)")
+    opts = dict(sections.get("fleet", {}))
+    opts.update({k: v for k, v in given.items() if v is not None})
+    return opts, parse_set(plain)
+
+
+class _ProgressBar:
+    """A progress bar on stderr for runs longer than a second, when stderr is a terminal."""
+
+    def __init__(self) -> None:
+        import sys
+
+        self.enabled = sys.stderr.isatty()
+        self.bar = None
+        self.task = None
+
+    def __call__(self, elapsed: float, limit: float, soc: int | None) -> None:
+        if not self.enabled or elapsed < 1.0:
+            return
+        if self.bar is None:
+            from rich.console import Console
+            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+            self.bar = Progress(TextColumn("fleet"), BarColumn(), TimeElapsedColumn(),
+                                TextColumn("{task.description}"),
+                                console=Console(stderr=True), transient=True)
+            self.bar.start()
+            self.task = self.bar.add_task("", total=limit)
+        desc = "" if soc is None else f"sum of costs {soc}"
+        self.bar.update(self.task, completed=min(elapsed, limit), description=desc)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+
+
 def fleet_command(
     target: Annotated[str, typer.Argument(help="a fleet YAML, or a MAP used with --scen")],
     scen: Annotated[str | None, typer.Option("--scen", help="MovingAI MAPF .scen file")] = None,
     agents: Annotated[int | None, typer.Option("--agents", help="first N scen rows")] = None,
-    planner: Annotated[str, typer.Option(help="spatial planner of ITW")] = "iaca-adpa",
-    set_: Annotated[
-        list[str] | None, typer.Option("--set", help="planner parameter NAME=VALUE (repeat)")
+    method: Annotated[str | None, typer.Option(help=_METHODS + " (default auto)")] = None,
+    time_limit: Annotated[
+        float | None, typer.Option("--time-limit", help="seconds for the plan (default 2); "
+                                   "auto refines until then")
     ] = None,
-    method: Annotated[str, typer.Option(help=_METHODS)] = "itw",
-    reroute: Annotated[str, typer.Option(help="ITW re-route step: detour|sipp")] = "detour",
-    margin: Annotated[int, typer.Option(help="safety margin in steps (>= 1 forbids following)")] = 0,
-    order: Annotated[str, typer.Option(help="priority: release|longest|shortest|given")] = "release",
-    restarts: Annotated[int, typer.Option(help="extra passes with random priorities")] = 0,
+    planner: Annotated[
+        str | None, typer.Option(help="spatial planner of itw (default iaca-adpa+)")
+    ] = None,
+    set_: Annotated[
+        list[str] | None, typer.Option("--set", help="fleet.NAME=VALUE (fleet option) or "
+                                       "NAME=VALUE (planner parameter); repeat")
+    ] = None,
+    reroute: Annotated[str | None, typer.Option(help="ITW re-route step: detour|sipp")] = None,
+    margin: Annotated[
+        int | None, typer.Option(help="safety margin in steps (>= 1 forbids following)")
+    ] = None,
+    order: Annotated[
+        str | None, typer.Option(help="priority: release|longest|shortest|given")
+    ] = None,
+    restarts: Annotated[int | None, typer.Option(help="extra passes with random priorities")] = None,
     reserve_starts: Annotated[
-        bool, typer.Option(help="reserve unplanned AGVs' starts for ever (SPEC 8.3)")
-    ] = True,
+        bool | None, typer.Option(help="reserve unplanned AGVs' starts for ever (SPEC 8.3)")
+    ] = None,
     connectivity: Annotated[
         int | None, typer.Option(help="4 or 8 (default: 4 for scens, the YAML's value)")
     ] = None,
-    seed: Annotated[int, typer.Option(help="seed of the run")] = 0,
+    seed: Annotated[int | None, typer.Option(help="seed of the run")] = None,
     json_out: Annotated[Path | None, typer.Option("--json", help="schedule JSON output")] = None,
     gif: Annotated[Path | None, typer.Option("--gif", help="animated GIF output")] = None,
     execute: Annotated[bool, typer.Option("--execute", help="run the schedule")] = False,
@@ -115,8 +179,7 @@ def fleet_command(
                                  "planned order of cell visits: least delay, never stuck)")
     ] = None,
 ) -> None:
-    """Plan many AGVs on one map (ITW, SIPP, or independently) and write the schedule."""
-    from agvplan.cli.core import parse_set
+    """Plan many AGVs on one map (default auto: a complete plan, then refined) and write it."""
     from agvplan.fleet import plan_fleet
     from agvplan.fleet.execute import execute_schedule
 
@@ -131,22 +194,27 @@ def fleet_command(
         raise InputError(f"--local must be 'window' or 'order', got {local!r}")
     _check_out(json_out, ".json", "--json")
     _check_out(gif, ".gif", "--gif")
+    opts, params = _fleet_options(set_, {
+        "method": method, "time_limit": time_limit, "planner": planner, "reroute": reroute,
+        "margin": margin, "order": order, "restarts": restarts,
+        "reserve_starts": reserve_starts, "seed": seed})
     inst = _instance(target, scen, agents, connectivity)
-    result = plan_fleet(
-        inst, method, planner=planner, planner_params=parse_set(set_), reroute=reroute,
-        margin=margin, order=order, restarts=restarts, reserve_starts=reserve_starts, seed=seed,
-    )
+    bar = _ProgressBar()
+    try:
+        result = plan_fleet(inst, planner_params=params, progress=bar, **opts)
+    finally:
+        bar.close()
     ok = result.solved
     execution = None
     if execute:
-        execution = execute_schedule(result, delay_prob=delay_prob, seed=seed, margin=margin,
-                                     local=local)
+        execution = execute_schedule(result, delay_prob=delay_prob, seed=seed or 0,
+                                     margin=margin or 0, local=local)
         result.extra["execution"] = execution.metrics
         ok = ok and execution.metrics["collisions"] == 0 and not execution.metrics["deadlock"]
     if json_out is not None:
         result.write_json(json_out)
     d = result.to_dict()
-    _summary(d, f"{method} on {inst.grid.name} ({inst.grid.connectivity}-connected)")
+    _summary(d, f"{result.method} on {inst.grid.name} ({inst.grid.connectivity}-connected)")
     if gif is not None:
         from agvplan.viz.fleet import animate_fleet
 
@@ -154,7 +222,7 @@ def fleet_command(
             paths, ids = execution.paths, [a.spec.id for a in result.agents if a.solved]
         else:
             paths, ids = result.paths(), [a.spec.id for a in result.agents]
-        animate_fleet(inst.grid, paths, gif, ids=ids, title=method)
+        animate_fleet(inst.grid, paths, gif, ids=ids, title=result.method)
         typer.echo(f"wrote {gif}")
     if json_out is not None:
         typer.echo(f"wrote {json_out}")

@@ -4,6 +4,7 @@ Fleet YAML (paths relative to the YAML file)::
 
     map: terminal.map          # any format agvplan.load_map reads, or a built-in map name
     connectivity: 8            # 8 (default) or 4
+    fleet: {time_limit: 5}     # optional: FleetConfig options (agvplan.fleet.config)
     agvs:
       - id: agv0
         start: [2, 5]
@@ -60,12 +61,18 @@ class FleetInstance:
     grid: GridMap
     agents: list[AgentSpec]
     map_path: str = ""
+    #: The ``fleet:`` section of a fleet YAML (:class:`~agvplan.fleet.config.FleetConfig`
+    #: fields), applied by :func:`~agvplan.fleet.plan_fleet` under its own arguments.
+    options: dict[str, Any] = field(default_factory=dict)
 
 
 def make_instance(grid: GridMap, agents: list[AgentSpec], map_path: str = "") -> FleetInstance:
     """Validate and build an instance: cells free, starts distinct, final goals distinct."""
     if not agents:
         raise InputError("the fleet has no AGVs")
+    if len(agents) > grid.n_free:
+        raise InputError(f"{len(agents)} AGVs but only {grid.n_free} free cells on map "
+                         f"{grid.name!r}")
     seen_start: dict[Cell, Any] = {}
     seen_goal: dict[Cell, Any] = {}
     ids: set[Any] = set()
@@ -144,6 +151,7 @@ class _FleetModel(BaseModel):
     connectivity: int = 8
     corner_cutting: bool = False
     agvs: list[_AgvModel] = Field(min_length=1)
+    fleet: dict[str, Any] = Field(default_factory=dict)
 
 
 def load_fleet_yaml(path: str | Path, *, connectivity: int | None = None) -> FleetInstance:
@@ -174,7 +182,9 @@ def load_fleet_yaml(path: str | Path, *, connectivity: int | None = None) -> Fle
         )
         for a in model.agvs
     ]
-    return make_instance(grid, agents, str(map_path))
+    inst = make_instance(grid, agents, str(map_path))
+    inst.options = dict(model.fleet)
+    return inst
 
 
 def dump_fleet_yaml(instance: FleetInstance, path: str | Path, map_ref: str) -> None:

@@ -39,7 +39,8 @@ def plan_fleet(
     config : FleetConfig or mapping, optional
         The options (:class:`~agvplan.fleet.config.FleetConfig`: method, planner, reroute,
         margin, order, w_max, priority_swap, reserve_starts, restarts, time_limit, refine,
-        lns_size, seed); ``method`` and keyword ``options`` override its fields.
+        lns_size, seed); it overrides the instance's YAML ``fleet:`` section, and ``method``
+        and keyword ``options`` override it.
     planner_params : dict, optional
         Parameters of the spatial planner ``config.planner`` (itw and independent).
     progress : callable, optional
@@ -50,7 +51,7 @@ def plan_fleet(
     FleetResult
         Schedules and metrics; ``.to_dict()`` is the schedule JSON.
     """
-    cfg = build_options(FleetConfig, "fleet", config, options,
+    cfg = build_options(FleetConfig, "fleet", instance.options, config, options,
                         None if method is None else {"method": method})
     if cfg.method in ("auto", "pibt", "lacam"):
         warm_up()
