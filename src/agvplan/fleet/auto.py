@@ -117,11 +117,17 @@ def _sipp_first(run: _Run) -> list[np.ndarray] | None:
     return [np.array([g.index(*c) for c in a.path], np.int64) for a in res.agents]
 
 
+def _soc(run: _Run, paths: list[np.ndarray]) -> int:
+    return sum(path_cost(p, int(q)) for p, q in zip(paths, run.goals, strict=True))
+
+
 def _lacam(run: _Run, anytime: bool) -> tuple[list[np.ndarray] | None, Status]:
-    """LaCAM* until its first plan (``anytime``: on until the deadline or exhaustion)."""
+    """LaCAM* until its first plan (``anytime``: on until the deadline or exhaustion, then the
+    exact optimum on the explored graph when it is small)."""
     search = LacamSearch(run.inst.grid, run.starts, run.goals, run.rng, dist=run.dist)
     budget = 16
-    paths = None
+    paths: list[np.ndarray] | None = None
+    best = 1 << 60
     while True:
         t = time.perf_counter()
         if t >= run.deadline:
@@ -130,14 +136,21 @@ def _lacam(run: _Run, anytime: bool) -> tuple[list[np.ndarray] | None, Status]:
         dt = time.perf_counter() - t
         budget = int(min(max(budget * (2 if dt < 0.01 else 1), 1), 1 << 16))
         if code in ("found", "improved"):
-            paths = _columns(search.plan())
-            run.record(sum(path_cost(p, int(q)) for p, q in zip(paths, run.goals, strict=True)))
+            cand = _columns(search.plan())
+            if _soc(run, cand) < best:
+                paths, best = cand, _soc(run, cand)
+                search.set_bound(best)
+                run.record(best)
             if not anytime:
                 return paths, Status.SOLVED
         elif code in ("exhausted", "memory"):
             if paths is None:
                 status = Status.NO_SOLUTION if code == "exhausted" else Status.FAILED
                 return None, status
+            exact = search.exact_plan() if code == "exhausted" else None
+            if exact is not None and _soc(run, _columns(exact)) < best:
+                paths = _columns(exact)
+                run.record(_soc(run, paths))
             return paths, Status.SOLVED
         else:
             run.tick()
@@ -155,7 +168,7 @@ def solve_complete(inst: FleetInstance, cfg: FleetConfig,
             return run.result(None, Status.FAILED)
         run.used = "pibt"
         paths = _columns(configs)
-        run.record(sum(path_cost(p, int(q)) for p, q in zip(paths, run.goals, strict=True)))
+        run.record(_soc(run, paths))
         return run.result(paths, status)
     if cfg.method == "auto":
         paths = _sipp_first(run)

@@ -28,6 +28,7 @@ import numpy as np
 
 from agvplan.fleet.pibt import distance_table, pibt_configure
 from agvplan.grid import GridMap
+from agvplan.planners._heap import heap_pop, heap_push_grow
 
 __all__ = ["BUDGET", "EXHAUSTED", "FOUND", "IMPROVED", "LacamSearch"]
 
@@ -37,7 +38,7 @@ BUDGET, FOUND, IMPROVED, EXHAUSTED = 0, 1, 2, 3
 _GROW_NODES, _GROW_CONS, _GROW_EDGES, _GROW_OPEN = 4, 5, 6, 7
 
 # meta fields
-_NN, _NC, _NE, _NO, _GOAL, _GOAL_G, _ITERS = 0, 1, 2, 3, 4, 5, 6
+_NN, _NC, _NE, _NO, _GOAL, _GOAL_G, _ITERS, _BOUND = 0, 1, 2, 3, 4, 5, 6, 7
 
 
 @nb.njit(cache=True, inline="always")
@@ -183,7 +184,7 @@ def lacam_kernel(nbr, dist, goals, width, budget, rng, meta,
             meta[_GOAL] = node
             meta[_GOAL_G] = g[node]
             return FOUND
-        if goal >= 0 and g[node] + h[node] >= g[goal]:
+        if goal >= 0 and g[node] + h[node] >= min(g[goal], meta[_BOUND]):
             meta[_NO] -= 1
             continue
         c = qhead[node]
@@ -314,6 +315,80 @@ def _init_root(starts, cfg, prio, order, parent, g, h, hashes, qhead, qtail, ehe
     meta[_NO] = 1
 
 
+@nb.njit(cache=True)
+def _exact_soc(cfg, goals, ehead, e_to, e_next, n_nodes):  # pragma: no cover - compiled
+    """Nodes of a least-sum-of-costs path from node 0 on the known graph (see
+    :meth:`LacamSearch.exact_plan`): a finished AGV stays on its goal and costs nothing more,
+    every other AGV costs one per step."""
+    n = goals.shape[0]
+    m = 1 << n
+    full = m - 1
+    gm = np.zeros(n_nodes, np.int64)
+    for k in range(n_nodes):
+        for i in range(n):
+            if cfg[k, i] == goals[i]:
+                gm[k] |= 1 << i
+    big = np.int64(1) << 60
+    best = np.full(n_nodes * m, big, np.int64)
+    par = np.full(n_nodes * m, -1, np.int64)
+    closed = np.zeros(n_nodes * m, np.bool_)
+    keys = np.empty(1024, np.float64)
+    items = np.empty(1024, np.int64)
+    size = np.zeros(1, np.int64)
+    best[0] = 0
+    keys, items = heap_push_grow(keys, items, size, 0.0, 0)
+    target = -1
+    while size[0] > 0:
+        _, s = heap_pop(keys, items, size)
+        if closed[s]:
+            continue
+        closed[s] = True
+        node = s // m
+        mask = s % m
+        if mask == full:
+            target = s
+            break
+        free = gm[node] & ~mask
+        for i in range(n):  # finish an AGV on its goal: no cost
+            if free >> i & 1:
+                s2 = s | (1 << i)
+                if best[s] < best[s2]:
+                    best[s2] = best[s]
+                    par[s2] = s
+                    keys, items = heap_push_grow(keys, items, size, float(best[s2]), s2)
+        step = 0
+        for i in range(n):
+            if not mask >> i & 1:
+                step += 1
+        e = ehead[node]
+        while e >= 0:
+            w = e_to[e]
+            if gm[w] & mask == mask:
+                s2 = w * m + mask
+                if best[s] + step < best[s2]:
+                    best[s2] = best[s] + step
+                    par[s2] = s
+                    keys, items = heap_push_grow(keys, items, size, float(best[s2]), s2)
+            e = e_next[e]
+    if target < 0:
+        return np.empty(0, np.int64)
+    count = 0
+    s = target
+    while s >= 0:
+        if par[s] < 0 or par[s] // m != s // m:
+            count += 1
+        s = par[s]
+    chain = np.empty(count, np.int64)
+    s = target
+    k = count - 1
+    while s >= 0:
+        if par[s] < 0 or par[s] // m != s // m:
+            chain[k] = s // m
+            k -= 1
+        s = par[s]
+    return chain
+
+
 def _grown(arr: np.ndarray, cap: int, fill: int | float = -1) -> np.ndarray:
     out = np.full((cap, *arr.shape[1:]), fill, arr.dtype)
     out[: arr.shape[0]] = arr
@@ -360,6 +435,7 @@ class LacamSearch:
         cap = 256
         self.meta = np.zeros(8, np.int64)
         self.meta[_GOAL] = -1
+        self.meta[_BOUND] = 1 << 60
         self.cfg = np.zeros((cap, n), np.int32)
         self.prio = np.zeros((cap, n), np.float32)
         self.order = np.zeros((cap, n), np.int32)
@@ -391,6 +467,24 @@ class LacamSearch:
     def goal_cost(self) -> int | None:
         """Sum of loss of the best plan found (None before the first)."""
         return None if self.meta[_GOAL] < 0 else int(self.node1["g"][self.meta[_GOAL]])
+
+    def set_bound(self, cost: int) -> None:
+        """Prune nodes whose ``g + h`` reaches ``cost`` (the sum of costs of the best plan
+        known; sum of loss <= sum of costs, so no better plan is cut off)."""
+        self.meta[_BOUND] = min(int(self.meta[_BOUND]), int(cost))
+
+    def exact_plan(self, max_states: int = 1 << 21) -> np.ndarray | None:
+        """After :data:`EXHAUSTED`: the plan of least *sum of costs* on the explored
+        configuration graph (every configuration reachable at a cost below the bound, with all
+        its moves), by Dijkstra over (configuration, AGVs finished at their goals); None when
+        there is no goal or ``n_nodes * 2**n`` exceeds ``max_states``."""
+        if self.meta[_GOAL] < 0 or self.n > 20 or self.n_nodes << self.n > max_states:
+            return None
+        chain = _exact_soc(self.cfg, self.goals, self.node1["ehead"], self.e_to, self.e_next,
+                           self.n_nodes)
+        if chain.shape[0] == 0:
+            return None
+        return self.cfg[chain].astype(np.int64)
 
     def _grow(self, code: int) -> bool:
         """Grow the array that ``code`` asks for; False when the memory budget is reached."""
