@@ -10,13 +10,13 @@ import time
 
 import numpy as np
 import pytest
-from fleet_validator import legal_step, validate
-from cli_run import run_cli
 
 from agvplan.errors import InputError
 from agvplan.fleet import AgentSpec, load_scen_instance, make_instance, plan_fleet
 from agvplan.fleet.pibt import distance_table, pibt_step
 from agvplan.grid import GridMap
+from cli_run import run_cli
+from fleet_validator import legal_step, validate
 
 Cell = tuple[int, int]
 

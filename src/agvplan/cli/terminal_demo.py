@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
+from agvplan.fleet import plan_fleet
 from agvplan.fleet.execute import execute_schedule
 from agvplan.fleet.instance import dump_fleet_yaml
-from agvplan.fleet import plan_fleet
 from agvplan.fleet.schedule import atomic_write_text
 from agvplan.fleet.terminal import TerminalLayout, make_tasks, make_terminal, terminal_instance
 from agvplan.io.movingai import write_movingai_map
