@@ -11,7 +11,7 @@ can end stuck, and is then listed); ``--local order`` keeps the schedule's order
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -115,8 +115,8 @@ class _ProgressBar:
         import sys
 
         self.enabled = sys.stderr.isatty()
-        self.bar = None
-        self.task = None
+        self.bar: Any = None
+        self.task: Any = None
 
     def __call__(self, elapsed: float, limit: float, soc: int | None) -> None:
         if not self.enabled or elapsed < 1.0:
