@@ -1,4 +1,18 @@
-"""Fleet benchmark (issue 5): success, sum of costs over its lower bound, makespan, planning time.
+"""Fleet benchmark (issues 5 and 11): agvplan's default fleet planner next to LaCAM3.
+
+Default table (issue 11): ``agvplan fleet MAP --scen SCEN --agents N --time-limit 10`` (the
+default method, auto) and LaCAM3 (``/tmp/lacam3-anchor/main``, or ``$LACAM3``) with the same
+10 s budget, in one run, on random-32-32-10/400, warehouse-10-20-10-2-1/1000, room-32-32-4/50,
+maze-32-32-2/60, den312d/200, random-32-32-20/200 and random-32-32-10/50: solved, sum of costs
+over its lower bound, time to the first solution, conflicts (re-checked), peak memory (the
+child's peak resident set, MB).
+
+    python benchmarks/fleet.py                 # issue 11 table, 10 s each
+    python benchmarks/fleet.py --quick         # two small instances
+    python benchmarks/fleet.py --prioritized   # the issue 5 table below
+
+Issue 5 table (``--prioritized``): success, sum of costs over its lower bound, makespan,
+planning time.
 
 Instances: ``random-32-32-10-random-1`` with 50 agents and ``warehouse-10-20-10-2-1-random-1``
 with 100 and 200 agents (first N scen rows, 4-connected, MAPF convention). Configurations:
@@ -14,8 +28,6 @@ LaCAM) runs in the same table where it is installed. Targets: all solved with ze
 50 agents the sum of costs within 10 % of the lower bound in under 0.2 s; 200 agents on the
 warehouse in under 5 s.
 
-    python benchmarks/fleet.py            # full table
-    python benchmarks/fleet.py --quick    # smoke run: 50 agents only, one repeat
 """
 
 from __future__ import annotations
@@ -40,6 +52,7 @@ CONFIGS = {
     "sipp-short": {"method": "sipp", "order": "shortest", "reserve_starts": False},
     "itw": {"method": "itw", "planner": "iaca-adpa+", "planner_params": {"ants": 10,
             "iterations": 10}, "reroute": "sipp", "order": "shortest", "reserve_starts": False},
+    "auto": {"method": "auto"},
 }
 
 
@@ -113,17 +126,124 @@ def pymapf_rows(instances, repeats: int) -> list[dict]:
     return rows
 
 
+LACAM3 = Path(os.environ.get("LACAM3", "/tmp/lacam3-anchor/main"))
+#: The issue 11 instances: (map, agents), first N rows of <map>-random-1.scen, 4-connected.
+COMPLETE = [("random-32-32-10", 400), ("warehouse-10-20-10-2-1", 1000), ("room-32-32-4", 50),
+            ("maze-32-32-2", 60), ("den312d", 200), ("random-32-32-20", 200),
+            ("random-32-32-10", 50)]
+
+
+_WRAP = ("import resource, subprocess, sys; subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL,"
+         " stderr=subprocess.DEVNULL); print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+
+
+def _child(argv: list[str], timeout: float) -> tuple[float, int]:
+    """Run ``argv`` in a wrapper process: (wall seconds, the child's peak resident MB)."""
+    import subprocess
+
+    t0 = time.perf_counter()
+    try:
+        out = subprocess.run([sys.executable, "-c", _WRAP, *argv], capture_output=True,
+                             text=True, timeout=timeout).stdout
+    except subprocess.TimeoutExpired:
+        out = ""
+    wall = time.perf_counter() - t0
+    lines = out.strip().splitlines()
+    return wall, int(lines[-1]) // 1024 if lines else -1
+
+
+def agvplan_row(name: str, n: int, budget: float, tmp: Path) -> dict:
+    """The default ``agvplan fleet MAP --scen SCEN --agents N`` with ``--time-limit``."""
+    out = tmp / f"{name}-{n}.json"
+    exe = Path(sys.executable).with_name("agvplan")
+    argv = [str(exe) if exe.exists() else "agvplan", "fleet", str(DATA / name / f"{name}.map"),
+            "--scen", str(DATA / name / f"{name}-random-1.scen"), "--agents", str(n),
+            "--time-limit", str(budget), "--json", str(out)]
+    wall, peak = _child(argv, budget * 3 + 120)
+    row = {"instance": f"{name}-random-1", "agents": n, "solver": "agvplan",
+           "wall_s": round(wall, 2), "peak_mb": peak}
+    if not out.exists():
+        return {**row, "solved": False}
+    d = json.loads(out.read_text())
+    m = d["metrics"]
+    paths = [[tuple(c) for c in a["path"]] for a in d["agents"]]
+    lb = m["sum_of_costs_lower_bound"]
+    at01 = [s for t, s in m.get("refinement", []) if t <= 0.1]
+    return {**row, "solved": m["solved"], "soc": m["sum_of_costs"], "soc_lb": lb,
+            "soc_over_lb": round(m["sum_of_costs"] / lb, 4),
+            "conflicts": sum(find_conflicts(paths).values()) if m["solved"] else None,
+            "first_s": m.get("first_solution_s"), "method_used": m.get("method_used"),
+            "soc_over_lb_at_0.1s": round(min(at01) / lb, 4) if at01 else None}
+
+
+def lacam3_row(name: str, n: int, budget: float, tmp: Path) -> dict:
+    """LaCAM3 (``main -m MAP -i SCEN -N n -t T -v 1``), read from its result file."""
+    out = tmp / f"lacam3-{name}-{n}.txt"
+    argv = [str(LACAM3), "-m", str(DATA / name / f"{name}.map"), "-i",
+            str(DATA / name / f"{name}-random-1.scen"), "-N", str(n), "-t", str(int(budget)),
+            "-v", "1", "-o", str(out)]
+    wall, peak = _child(argv, budget * 3 + 60)
+    row: dict = {"instance": f"{name}-random-1", "agents": n, "solver": "lacam3",
+                 "wall_s": round(wall, 2), "peak_mb": peak}
+    if not out.exists():
+        return {**row, "solved": False}
+    kv = dict(line.split("=", 1) for line in out.read_text().splitlines() if "=" in line)
+    solved = kv.get("solved") == "1"
+    row["solved"] = solved
+    if solved:
+        soc, lb = int(kv["soc"]), int(kv["soc_lb"])
+        row.update(soc=soc, soc_lb=lb, soc_over_lb=round(soc / lb, 4),
+                   first_s=int(kv["comp_time_initial_solution"]) / 1000)
+    return row
+
+
+def complete_table(budget: float, quick: bool) -> list[dict]:
+    """agvplan's default and LaCAM3 side by side, the same budget, in one run."""
+    import tempfile
+
+    rows = []
+    instances = COMPLETE[2:4] if quick else COMPLETE
+    print(f"{'instance':34} {'N':>5} {'solver':8} {'solved':>6} {'soc':>7} {'soc/lb':>7} "
+          f"{'first s':>8} {'confl':>5} {'MB':>6}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, n in instances:
+            for fn in ((agvplan_row, lacam3_row) if LACAM3.exists() else (agvplan_row,)):
+                row = fn(name, n, budget, Path(tmp))
+                rows.append(row)
+                print(f"{row['instance']:34} {n:>5} {row['solver']:8} {row['solved']!s:>6} "
+                      f"{row.get('soc')!s:>7} {row.get('soc_over_lb')!s:>7} "
+                      f"{row.get('first_s')!s:>8} {row.get('conflicts')!s:>5} "
+                      f"{row.get('peak_mb')!s:>6}", flush=True)
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="50 agents only, one repeat")
-    ap.add_argument("--repeats", type=int, default=3, help="best-of repeats for the timing")
+    ap.add_argument("--quick", action="store_true", help="two small instances, one repeat")
+    ap.add_argument("--budget", type=float, default=10.0, help="seconds per run (both solvers)")
+    ap.add_argument("--prioritized", action="store_true",
+                    help="the issue 5 table of prioritized configurations instead")
+    ap.add_argument("--repeats", type=int, default=3, help="best-of repeats (--prioritized)")
     ap.add_argument("--json", type=Path, help="also write the rows as JSON")
     args = ap.parse_args(argv)
     if not DATA.is_dir():
         print(f"shared MAPF data not found at {DATA}", file=sys.stderr)
         return 2
-    instances = INSTANCES[:1] if args.quick else INSTANCES
-    repeats = 1 if args.quick else args.repeats
+    if not args.prioritized:
+        rows = complete_table(args.budget, args.quick)
+    else:
+        rows = prioritized_table(args.quick, args.repeats)
+    if args.json:
+        meta = {"host": platform.node(), "python": platform.python_version(),
+                "budget_s": args.budget}
+        args.json.write_text(json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n")
+    return 0
+
+
+def prioritized_table(quick: bool, repeats: int) -> list[dict]:
+    """The issue 5 configurations (prioritized SIPP, ITW) and pymapf where installed."""
+    instances = INSTANCES[:1] if quick else INSTANCES
+    repeats = 1 if quick else repeats
     plan_fleet(load_scen_instance(DATA / "random-32-32-10" / "random-32-32-10.map",
                                   DATA / "random-32-32-10" / "random-32-32-10-random-1.scen", 5),
                "sipp")  # warm-up: compile the kernels outside the timings
@@ -139,10 +259,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"{row['soc_over_lb']:>7.3f} {row['makespan']:>5} {row['time_s']:>8.3f}",
                   flush=True)
     rows += pymapf_rows(instances, repeats)
-    if args.json:
-        meta = {"host": platform.node(), "python": platform.python_version()}
-        args.json.write_text(json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n")
-    return 0
+    return rows
 
 
 if __name__ == "__main__":
