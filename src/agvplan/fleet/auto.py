@@ -28,7 +28,7 @@ from agvplan.fleet.pibt import distance_table, pibt_solve
 from agvplan.fleet.schedule import AgentSchedule, FleetResult
 from agvplan.result import Status
 
-__all__ = ["solve_complete"]
+__all__ = ["solve_complete", "warm_up_complete"]
 
 #: Called with (elapsed seconds, time limit, best sum of costs or None) during a run.
 Progress = Callable[[float, float, int | None], None]
@@ -83,7 +83,7 @@ class _Run:
             s = AgentSchedule(spec, how=self.used)
             if paths is not None:
                 p = paths[i][: path_cost(paths[i], int(self.goals[i])) + 1]
-                s.path = [g.cell(int(c)) for c in p]
+                s.path = list(zip((p % g.width).tolist(), (p // g.width).tolist(), strict=True))
                 s.arrivals = [len(p) - 1]
                 s.status = "solved"
             scheds.append(s)
@@ -156,9 +156,34 @@ def _lacam(run: _Run, anytime: bool) -> tuple[list[np.ndarray] | None, Status]:
             run.tick()
 
 
+def _simple(inst: FleetInstance, cfg: FleetConfig) -> bool:
+    """Whether PIBT and LaCAM* apply: one goal per AGV, no release or service time, margin 0."""
+    return cfg.margin == 0 and all(
+        len(a.goals) == 1 and not a.release and not any(a.services) for a in inst.agents)
+
+
+def _prioritized_fallback(inst: FleetInstance, cfg: FleetConfig) -> FleetResult:
+    """``auto`` on AGVs with several goals, release or service times: prioritized SIPP."""
+    t0 = time.perf_counter()
+    sipp = cfg.model_copy(update={"method": "sipp"})
+    res = PrioritizedPlanner(inst, sipp, deadline=t0 + cfg.time_limit).solve()
+    res.method = "auto"
+    first = time.perf_counter() - t0
+    soc = sum(a.cost for a in res.agents if a.solved)
+    res.extra.update({"first_solution_s": round(first, 6) if res.solved else None,
+                      "method_used": "sipp",
+                      "refinement": [[round(first, 4), soc]] if res.solved else []})
+    return res
+
+
 def solve_complete(inst: FleetInstance, cfg: FleetConfig,
                    progress: Progress | None = None) -> FleetResult:
-    """Plan with ``cfg.method`` in ``("auto", "pibt", "lacam")`` (see the module docstring)."""
+    """Plan with ``cfg.method`` in ``("auto", "pibt", "lacam")`` (see the module docstring).
+
+    ``auto`` on AGVs with several goals, release or service times (which PIBT and LaCAM* do
+    not model here) or with a margin plans by prioritized SIPP in ``cfg.order``."""
+    if cfg.method == "auto" and not _simple(inst, cfg):
+        return _prioritized_fallback(inst, cfg)
     run = _Run(inst, cfg, progress)
     paths: list[np.ndarray] | None = None
     status = Status.SOLVED
@@ -186,3 +211,28 @@ def solve_complete(inst: FleetInstance, cfg: FleetConfig,
         run.record(lns.sum_of_costs)
     lns.run(run.deadline, run.record)
     return run.result(lns.paths, Status.SOLVED)
+
+
+_WARM = False
+
+
+def warm_up_complete() -> None:
+    """Load (or compile) the PIBT, LaCAM* and LNS kernels once per process, so that
+    ``planning_time_s`` and ``first_solution_s`` are planning time."""
+    global _WARM
+    if _WARM:
+        return
+    _WARM = True
+    from agvplan.fleet.instance import AgentSpec, make_instance
+    from agvplan.grid import GridMap
+
+    tiny = GridMap(np.zeros((3, 3), dtype=bool), "warm-up", connectivity=4)
+    inst = make_instance(tiny, [AgentSpec(id="a", start=(0, 0), goals=[(2, 0)]),
+                                AgentSpec(id="b", start=(2, 0), goals=[(0, 0)])])
+    for method in ("lacam", "pibt"):
+        solve_complete(inst, FleetConfig(method=method, time_limit=1.0))
+    run = _Run(inst, FleetConfig(time_limit=1.0), None)
+    paths = _lacam(run, anytime=False)[0]
+    if paths is not None:
+        lns = LnsRefiner(tiny, run.starts, run.goals, run.dist, paths, run.rng, size=2)
+        lns.step("random")

@@ -116,8 +116,9 @@ class LnsRefiner:
             return self._pick(self._owners(region), [])
         return [int(a) for a in self.rng.choice(self.n, self.size, replace=False)]
 
-    def step(self, rule: str) -> int:
-        """One destroy-and-repair step with ``rule``; returns the saving (0 if rejected)."""
+    def step(self, rule: str, deadline: float = float("inf")) -> int:
+        """One destroy-and-repair step with ``rule``; returns the saving (0 if rejected, or
+        when ``time.perf_counter()`` passes ``deadline`` during the repair)."""
         agents = self.neighbourhood(rule)
         if not agents:
             return 0
@@ -128,6 +129,8 @@ class LnsRefiner:
         new: dict[int, np.ndarray] = {}
         for i in self.rng.permutation(agents):
             i = int(i)
+            if time.perf_counter() > deadline:
+                break
             got = sipp_route(self.res, int(self.starts[i]), [int(self.goals[i])], [0], 0,
                              [self.dist[i]])
             if got is None:
@@ -155,7 +158,7 @@ class LnsRefiner:
         while time.perf_counter() < deadline and self.sum_of_costs > int(self.lb.sum()):
             p = self.weights / self.weights.sum()
             k = int(self.rng.choice(len(NEIGHBOURHOODS), p=p))
-            saving = self.step(NEIGHBOURHOODS[k])
+            saving = self.step(NEIGHBOURHOODS[k], deadline)
             self.weights[k] = (1 - gamma) * self.weights[k] + gamma * max(
                 0.01, saving / self.size)
             if saving > 0 and on_improve is not None:

@@ -6,7 +6,7 @@ import time
 from collections.abc import Mapping
 from typing import Any
 
-from agvplan.fleet.auto import Progress, solve_complete
+from agvplan.fleet.auto import Progress, solve_complete, warm_up_complete
 from agvplan.fleet.config import FleetConfig
 from agvplan.fleet.instance import FleetInstance
 from agvplan.fleet.itw import PrioritizedPlanner, warm_up
@@ -55,6 +55,7 @@ def plan_fleet(
                         None if method is None else {"method": method})
     if cfg.method in ("auto", "pibt", "lacam"):
         warm_up()
+        warm_up_complete()
         return solve_complete(instance, cfg, progress)
     warm_up()
     deadline = time.perf_counter() + cfg.time_limit
