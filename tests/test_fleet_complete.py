@@ -264,3 +264,37 @@ def test_cli_default_is_auto_with_new_metrics(tmp_path, capsys, shared_data):
                             base / "maze-32-32-2-random-1.scen", "--agents", "5",
                             "--set", "fleet.nope=1"], capsys)
     assert code == 2 and "unknown option fleet.nope" in err
+
+
+def test_time_limit_stops_prioritized_methods(shared_data):
+    base = shared_data / "movingai" / "mapf" / "warehouse-10-20-10-2-1"
+    inst = load_scen_instance(base / "warehouse-10-20-10-2-1.map",
+                              base / "warehouse-10-20-10-2-1-random-1.scen", 300)
+    r = plan_fleet(inst, "sipp", time_limit=0.3)
+    assert r.planning_time_s < 1.5
+    m = r.to_dict()["metrics"]
+    assert 0 < m["n_solved"] < 300 and not m["solved"] and m["status"] == "failed"
+    _check(inst.grid, r)
+
+
+def test_fleet_yaml_section_and_set_options(tmp_path, capsys):
+    (tmp_path / "m8.map").write_text("type octile\nheight 8\nwidth 8\nmap\n" + "........\n" * 8)
+    text = ("map: m8.map\nconnectivity: 8\nfleet: {method: sipp, reserve_starts: false}\nagvs:\n"
+            "  - {id: a, start: [0, 0], goals: [[7, 7], {cell: [0, 7], service: 2}]}\n"
+            "  - {id: b, start: [7, 7], goals: [[0, 0]], release: 3}\n")
+    path = tmp_path / "f.yaml"
+    path.write_text(text)
+    out = tmp_path / "s.json"
+    code, _, err = run_cli(["fleet", path, "--json", out], capsys)
+    import json
+
+    d = json.loads(out.read_text())
+    assert code == 0, err
+    assert d["method"] == "sipp"  # from the YAML's fleet: section
+    code, _, err = run_cli(["fleet", path, "--json", out, "--set", "fleet.method=auto"], capsys)
+    d = json.loads(out.read_text())
+    assert code == 0 and d["method"] == "auto" and d["metrics"]["method_used"] == "sipp"
+    blocked = np.zeros((8, 8), bool)
+    assert validate(blocked, d["agents"], connectivity=8, services=[[0, 2], [0]]) == []
+    code, _, err = run_cli(["fleet", path, "--method", "lacam"], capsys)
+    assert code == 2 and "one goal per AGV" in err

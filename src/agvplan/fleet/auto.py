@@ -165,7 +165,10 @@ def _simple(inst: FleetInstance, cfg: FleetConfig) -> bool:
 def _prioritized_fallback(inst: FleetInstance, cfg: FleetConfig) -> FleetResult:
     """``auto`` on AGVs with several goals, release or service times: prioritized SIPP."""
     t0 = time.perf_counter()
-    sipp = cfg.model_copy(update={"method": "sipp"})
+    update: dict = {"method": "sipp"}
+    if "reserve_starts" not in cfg.model_fields_set:
+        update["reserve_starts"] = False  # others may pass a start once its AGV can have left
+    sipp = cfg.model_copy(update=update)
     res = PrioritizedPlanner(inst, sipp, deadline=t0 + cfg.time_limit).solve()
     res.method = "auto"
     first = time.perf_counter() - t0

@@ -68,6 +68,20 @@ def _gap(ws, we, wc, delta, c, j):  # pragma: no cover - compiled
     return lo, hi
 
 
+@nb.njit(cache=True, inline="always")
+def _first_gap(ws, wc, delta, c, t):  # pragma: no cover - compiled
+    """Index of the first gap of cell ``c`` that does not end before time ``t`` (binary search
+    over the window starts, which are sorted)."""
+    lo, hi = 0, wc[c]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if ws[c, mid] - delta - 1 >= t:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
+
+
 @nb.njit(cache=True)
 def _sipp_kernel(nbr, ws, we, wa, wc, width, delta, start, t_from, t0, goal, service, final,
                  hdist, max_expand):  # pragma: no cover - compiled
@@ -127,7 +141,7 @@ def _sipp_kernel(nbr, ws, we, wa, wc, width, delta, start, t_from, t0, goal, ser
             c2 = nbr[c, d]
             if c2 < 0 or hdist[c2] < 0:
                 continue
-            for j2 in range(wc[c2] + 1):
+            for j2 in range(_first_gap(ws, wc, delta, c2, t + 1), wc[c2] + 1):
                 lo2, hi2 = _gap(ws, we, wc, delta, c2, j2)
                 if lo2 > hi2 or hi2 < t + 1:
                     continue
