@@ -298,3 +298,21 @@ def test_fleet_yaml_section_and_set_options(tmp_path, capsys):
     assert validate(blocked, d["agents"], connectivity=8, services=[[0, 2], [0]]) == []
     code, _, err = run_cli(["fleet", path, "--method", "lacam"], capsys)
     assert code == 2 and "one goal per AGV" in err
+
+
+def test_interruption_keeps_the_best_plan(shared_data):
+    base = shared_data / "movingai" / "mapf" / "room-32-32-4"
+    inst = load_scen_instance(base / "room-32-32-4.map", base / "room-32-32-4-random-1.scen", 50)
+    seen: list[int] = []
+
+    def progress(elapsed, limit, soc):
+        if soc is not None:
+            seen.append(soc)
+            if len(seen) == 3:  # Ctrl-C during the refinement
+                raise KeyboardInterrupt
+
+    r = plan_fleet(inst, time_limit=5, progress=progress)
+    m = r.to_dict()["metrics"]
+    assert m["status"] == "interrupted" and m["solved"]
+    assert m["sum_of_costs"] == seen[-1] and r.planning_time_s < 4
+    _check(inst.grid, r)

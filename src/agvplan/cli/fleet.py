@@ -69,6 +69,8 @@ def _summary(d: dict, title: str) -> None:
     if m.get("method_used"):
         typer.echo(f"first plan by {m['method_used']} in {m['first_solution_s']:.3f} s, "
                    f"{len(m['refinement']) - 1} improvements")
+    if m.get("status") == "interrupted":
+        typer.echo("interrupted: the best plan found so far is kept")
     if m.get("status") == "no_solution":
         typer.echo("no solution: no conflict-free plan exists (the search space is exhausted)")
     failed = [str(a["id"]) for a in d["agents"] if not a["path"]]

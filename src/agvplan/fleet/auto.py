@@ -8,7 +8,9 @@ limit. ``lacam`` is LaCAM* alone (anytime: it improves its own plan until the li
 for its sum of loss once its search space is exhausted); ``pibt`` is PIBT alone.
 
 The metrics add ``first_solution_s``, ``method_used`` (the stage that found the first plan) and
-``refinement``: ``[time_s, sum_of_costs]`` at the first plan and at every improvement.
+``refinement``: ``[time_s, sum_of_costs]`` at the first plan and at every improvement. An
+interruption (Ctrl-C) during LaCAM* or the refinement ends the run with status ``interrupted``
+and the best plan found so far.
 """
 
 from __future__ import annotations
@@ -132,7 +134,10 @@ def _lacam(run: _Run, anytime: bool) -> tuple[list[np.ndarray] | None, Status]:
         t = time.perf_counter()
         if t >= run.deadline:
             return paths, Status.SOLVED if paths is not None else Status.TIMEOUT
-        code = search.run(budget)
+        try:
+            code = search.run(budget)
+        except KeyboardInterrupt:
+            return paths, Status.INTERRUPTED
         dt = time.perf_counter() - t
         budget = int(min(max(budget * (2 if dt < 0.01 else 1), 1), 1 << 16))
         if code in ("found", "improved"):
@@ -212,8 +217,12 @@ def solve_complete(inst: FleetInstance, cfg: FleetConfig,
                      size=cfg.lns_size)
     if lns.sum_of_costs < run.log[-1][1]:
         run.record(lns.sum_of_costs)
-    lns.run(run.deadline, run.record)
-    return run.result(lns.paths, Status.SOLVED)
+    status = Status.SOLVED
+    try:
+        lns.run(run.deadline, run.record)
+    except KeyboardInterrupt:  # the accepted plan is always consistent: keep it
+        status = Status.INTERRUPTED
+    return run.result(lns.paths, status)
 
 
 _WARM = False

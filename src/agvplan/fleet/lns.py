@@ -147,8 +147,9 @@ class LnsRefiner:
             for i in agents:
                 self.res.add_flat(i, old[i])
             return 0
+        # one assignment: an interruption leaves either the old plan or the new one
+        self.paths = [new.get(i, p) for i, p in enumerate(self.paths)]
         for i, p in new.items():
-            self.paths[i] = p
             self.costs[i] = len(p) - 1
         return saving
 
