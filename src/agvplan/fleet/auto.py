@@ -167,20 +167,38 @@ def _simple(inst: FleetInstance, cfg: FleetConfig) -> bool:
         len(a.goals) == 1 and not a.release and not any(a.services) for a in inst.agents)
 
 
+def _key(r: FleetResult) -> tuple[int, int]:
+    """Scheduled AGVs, then minus the sum of costs: larger is better."""
+    done = [a for a in r.agents if a.solved]
+    return len(done), -sum(a.cost for a in done)
+
+
 def _prioritized_fallback(inst: FleetInstance, cfg: FleetConfig) -> FleetResult:
-    """``auto`` on AGVs with several goals, release or service times: prioritized SIPP."""
+    """``auto`` on AGVs with several goals, release or service times: prioritized SIPP in
+    ``cfg.order``, then passes in random priority orders until the time limit (the plan that
+    schedules the most AGVs, then the cheapest, is kept)."""
     t0 = time.perf_counter()
-    update: dict = {"method": "sipp"}
+    deadline = t0 + cfg.time_limit
+    update: dict = {"method": "sipp", "restarts": 0}
     if "reserve_starts" not in cfg.model_fields_set:
         update["reserve_starts"] = False  # others may pass a start once its AGV can have left
     sipp = cfg.model_copy(update=update)
-    res = PrioritizedPlanner(inst, sipp, deadline=t0 + cfg.time_limit).solve()
+    res = PrioritizedPlanner(inst, sipp, deadline=deadline).solve()
+    first = time.perf_counter() - t0 if res.solved else None
+    log = [[round(first, 4), -_key(res)[1]]] if first is not None else []
+    if cfg.refine and time.perf_counter() < deadline:
+        more = sipp.model_copy(update={"restarts": 1_000_000, "seed": cfg.seed + 1})
+        res2 = PrioritizedPlanner(inst, more, deadline=deadline).solve()
+        if _key(res2) > _key(res):
+            res = res2
+            if res.solved:
+                t = time.perf_counter() - t0
+                first = t if first is None else first
+                log.append([round(t, 4), -_key(res)[1]])
     res.method = "auto"
-    first = time.perf_counter() - t0
-    soc = sum(a.cost for a in res.agents if a.solved)
-    res.extra.update({"first_solution_s": round(first, 6) if res.solved else None,
-                      "method_used": "sipp",
-                      "refinement": [[round(first, 4), soc]] if res.solved else []})
+    res.planning_time_s = time.perf_counter() - t0
+    res.extra.update({"first_solution_s": None if first is None else round(first, 6),
+                      "method_used": "sipp", "refinement": log})
     return res
 
 
