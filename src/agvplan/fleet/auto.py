@@ -4,8 +4,11 @@
 shortest route first, when it succeeds at once (it stops at its first failure and may use at
 most a quarter of the time limit), otherwise LaCAM* (complete: with no plan it ends with
 ``no_solution``); then it refines that plan by LNS (:mod:`agvplan.fleet.lns`) until the time
-limit. ``lacam`` is LaCAM* alone (anytime: it improves its own plan until the limit, optimal
-for its sum of loss once its search space is exhausted); ``pibt`` is PIBT alone.
+limit. On AGVs with several goals, release or service times, or with a safety margin, ``auto``
+plans by prioritized SIPP and then tries random priority orders until the limit (not complete:
+PIBT and LaCAM* serve one goal per AGV here). ``lacam`` is LaCAM* alone (anytime: it improves
+its own plan until the limit; once its search space is exhausted it returns the exact
+sum-of-costs optimum); ``pibt`` is PIBT alone.
 
 The metrics add ``first_solution_s``, ``method_used`` (the stage that found the first plan) and
 ``refinement``: ``[time_s, sum_of_costs]`` at the first plan and at every improvement. An

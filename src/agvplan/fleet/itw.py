@@ -2,7 +2,8 @@
 independent "before" picture (issue 5, points 2-3).
 
 ITW, for every AGV in priority order: its spatial route from a registered global planner
-(``iaca-adpa`` by default, SPEC 8.1); (1) the exact waiting adjustment on that fixed route
+(``FleetConfig.planner``: ``iaca-adpa+`` by default, the paper's ``iaca-adpa`` one name away;
+SPEC 8.1); (1) the exact waiting adjustment on that fixed route
 (:func:`~agvplan.fleet.sipp.chain_schedule`); (2) if that fails or waits more than ``W_max``
 steps, a re-route: the cells whose reservations made it wait become temporary obstacles and
 the planner replans (``reroute="detour"``) or full-grid SIPP plans (``reroute="sipp"``); the
