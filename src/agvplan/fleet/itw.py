@@ -412,7 +412,8 @@ class PrioritizedPlanner:
                 raise InputError(f"AGV {a.id}: a goal is unreachable from its start")
         routes = None
         if self.router is not None:
-            routes = [self.router.route(self.grid, a) for a in agents]
+            routes = [None if self.out_of_time() else self.router.route(self.grid, a)
+                      for a in agents]
         if self.method == "independent":
             scheds = self.independent(routes)
             res = FleetResult(self.inst, self.method, scheds, lbs)
