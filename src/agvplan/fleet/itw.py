@@ -264,7 +264,7 @@ class PrioritizedPlanner:
         given_up = False
         for i in order:
             spec = agents[i]
-            res.remove_agent(i)
+            res.remove_cells(i, np.array([g.index(*spec.start)]))  # its reserved start, if any
             sched = AgentSchedule(spec)
             if given_up or self.out_of_time():
                 res.add(i, np.array([g.index(*spec.start)]), np.array([0]), np.array([INF]))

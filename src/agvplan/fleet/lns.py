@@ -22,7 +22,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from agvplan.fleet.reservations import Reservations
+from agvplan.fleet.reservations import Reservations, flat_windows
 from agvplan.fleet.sipp import sipp_route, timed_cells
 from agvplan.grid import GridMap
 
@@ -71,9 +71,11 @@ class LnsRefiner:
         self.paths = [p[: path_cost(p, int(self.goals[i])) + 1].astype(np.int64)
                       for i, p in enumerate(paths)]
         self.costs = np.array([len(p) - 1 for p in self.paths], np.int64)
-        self.res = Reservations(grid, margin)
-        for i, p in enumerate(self.paths):
-            self.res.add_flat(i, p)
+        visits = [flat_windows(p) for p in self.paths]
+        per_cell = np.bincount(np.concatenate([v[0] for v in visits]), minlength=grid.n_cells)
+        self.res = Reservations(grid, margin, capacity=int(per_cell.max()) + 8)
+        for i, v in enumerate(visits):
+            self.res.add(i, *v)
         self.weights = np.ones(len(NEIGHBOURHOODS))
         self.steps = 0
 
