@@ -140,6 +140,16 @@ def test_dead_end_swap_is_no_solution_fast():
     assert r.to_dict()["metrics"]["status"] == "no_solution" and not r.solved
 
 
+def test_cli_no_solution_is_exit_1_with_a_note(tmp_path, capsys):
+    (tmp_path / "c.map").write_text("type octile\nheight 1\nwidth 6\nmap\n......\n")
+    path = tmp_path / "c.yaml"
+    path.write_text("map: c.map\nconnectivity: 4\nagvs:\n"
+                    "  - {id: a, start: [1, 0], goals: [[4, 0]]}\n"
+                    "  - {id: b, start: [4, 0], goals: [[1, 0]]}\n")
+    code, out, err = run_cli(["fleet", path, "--json", tmp_path / "c.json"], capsys)
+    assert code == 1 and "no solution" in out and err == ""
+
+
 def test_corridor_with_a_bay_is_solved_optimally():
     # the same corridor with one side bay: solvable; exhaustive search gives the optimum
     blocked = np.ones((2, 6), bool)

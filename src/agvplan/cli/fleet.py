@@ -66,7 +66,7 @@ def _summary(d: dict, title: str) -> None:
     if "conflicts" in m:
         c = m["conflicts"]
         typer.echo(f"conflicts found: node {c['node']}, swap {c['swap']}, crossing {c['crossing']}")
-    if m.get("method_used"):
+    if m.get("method_used") and m.get("first_solution_s") is not None:
         typer.echo(f"first plan by {m['method_used']} in {m['first_solution_s']:.3f} s, "
                    f"{len(m['refinement']) - 1} improvements")
     if m.get("status") == "interrupted":
