@@ -92,9 +92,9 @@ def test_fleet_sweep_schedules_are_valid(mapf: Path, tmp_path: Path) -> None:
 @pytest.mark.parametrize(("change", "text"), [
     ({"algorithms": [{"name": "itww"}]}, "algorithms[0].name: unknown fleet method 'itww'"),
     ({"algorithms": [{"name": "itw", "params": {"margn": 1}}]},
-     "algorithms[0].params: unknown parameter 'margn'"),
+     "algorithms[0].params: unknown option fleet.margn"),
     ({"algorithms": [{"name": "itw", "params": {"order": "random"}}]},
-     "algorithms[0].params: parameter 'order' must be one of"),
+     "algorithms[0].params: option fleet.order: Input should be 'release'"),
     ({"algorithms": [{"name": "itw", "params": {"planner": "tacoo"}}]},
      "algorithms[0].params: unknown algorithm 'tacoo'"),
     ({"algorithms": [{"name": "itw", "params": {"planner_params": {"antz": 2}}}]},

@@ -11,6 +11,7 @@ from typing import Any, Literal, get_args, get_origin
 from pydantic import BaseModel
 
 from agvplan.dynamic.config import WindowConfig
+from agvplan.fleet.config import FleetConfig
 from agvplan.fleet.execute import ExecutionConfig
 from agvplan.options import describe_options
 from agvplan.planners.pso import PSOParams
@@ -26,7 +27,12 @@ def option_records() -> dict[str, type[BaseModel]]:
     >>> sorted(option_records())[:2]
     ['execution', 'pso']
     """
-    return {"window": WindowConfig, "pso": PSOParams, "execution": ExecutionConfig}
+    return {
+        "window": WindowConfig,
+        "pso": PSOParams,
+        "execution": ExecutionConfig,
+        "fleet": FleetConfig,
+    }
 
 
 def describe_records() -> list[dict[str, Any]]:

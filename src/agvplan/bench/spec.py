@@ -716,30 +716,18 @@ def _grid_combos(alg: AlgorithmSpec) -> list[tuple[dict[str, Any], str]]:
     return out
 
 
-_FLEET_PARAMS: dict[str, Any] = {  # name -> the type(s) its value must have
-    "planner": str, "planner_params": dict, "reroute": str, "margin": int, "order": str,
-    "w_max": (int, type(None)), "priority_swap": bool, "reserve_starts": bool, "restarts": int,
-}
-
-
 def _check_fleet_params(params: dict[str, Any]) -> None:
-    """Validate ``plan_fleet`` keyword parameters (names, types, choices, the planner)."""
-    from agvplan.fleet import ORDERS, REROUTES
+    """Validate ``plan_fleet`` keyword parameters against :class:`FleetConfig` (names, types,
+    ranges, choices) plus ``planner_params`` against the spatial planner."""
+    from agvplan.fleet.config import FleetConfig
+    from agvplan.options import build_options
 
-    for k, v in params.items():
-        if k not in _FLEET_PARAMS:
-            raise InputError(f"unknown parameter {k!r}; known: {', '.join(_FLEET_PARAMS)}")
-        want = _FLEET_PARAMS[k]
-        if not isinstance(v, want) or (want is int and isinstance(v, bool)):
-            raise InputError(f"parameter {k!r} has the wrong type (got {v!r})")
-        if k in ("margin", "restarts") and v < 0:
-            raise InputError(f"parameter {k!r} must be >= 0, got {v!r}")
-    if params.get("reroute", "detour") not in REROUTES:
-        raise InputError(f"parameter 'reroute' must be one of {', '.join(REROUTES)}")
-    if params.get("order", "release") not in ORDERS:
-        raise InputError(f"parameter 'order' must be one of {', '.join(ORDERS)}")
-    planner = params.get("planner", "iaca-adpa")
-    get_planner(planner)(**(params.get("planner_params") or {}))
+    fleet = {k: v for k, v in params.items() if k != "planner_params"}
+    cfg = build_options(FleetConfig, "fleet", fleet)
+    pp = params.get("planner_params") or {}
+    if not isinstance(pp, dict):
+        raise InputError(f"planner_params must be a mapping, got {pp!r}")
+    get_planner(cfg.planner)(**pp)
 
 
 def _expand_fleet(

@@ -1,8 +1,8 @@
-"""Fleet commands: ``agvplan fleet`` and ``agvplan terminal`` (issue 5, points 6-7).
+"""Fleet commands: ``agvplan fleet`` and ``agvplan terminal``.
 
 Exit codes of ``fleet``: 0 every AGV has a conflict-free schedule (and, with ``--execute``, the
 run finished without collision and every AGV arrived), 1 otherwise (failures are listed), 2 bad
-input. ``--execute`` (``--local window``, the default, as issue 5 asks) lets every AGV avoid the
+input. ``--execute`` (``--local window``, the default) lets every AGV avoid the
 others with its scroll window and PSO (collision-free by construction; in very dense fleets an AGV
 can end stuck, and is then listed); ``--local order`` keeps the schedule's order of cell visits
 (never stuck on a conflict-free schedule, least delay).
@@ -92,22 +92,26 @@ def _summary(d: dict, title: str) -> None:
                        f"{', '.join(str(i) for i in ex['unfinished'][:20])}")
 
 
-def _fleet_options(set_: list[str] | None, given: dict) -> tuple[dict, dict]:
-    """Split ``--set`` into fleet options (``fleet.NAME=VALUE``) and planner parameters
-    (``NAME=VALUE``); explicit flags (``given``, None when not given) win over ``--set``."""
+_SECTIONS = ("fleet", "execution", "window", "pso")
+
+
+def _fleet_options(set_: list[str] | None, given: dict) -> tuple[dict, dict, dict]:
+    """Split ``--set`` into fleet options (``fleet.NAME=VALUE``), execution sections
+    (``execution.*``, ``window.*``, ``pso.*``) and planner parameters (``NAME=VALUE``); explicit
+    flags (``given``, None when not given) win over ``--set``."""
     from agvplan.cli.core import parse_set
     from agvplan.options import parse_assignments
 
     dotted = [s for s in set_ or [] if "." in s.partition("=")[0]]
     plain = [s for s in set_ or [] if "." not in s.partition("=")[0]]
     sections = parse_assignments(dotted)
-    unknown = sorted(set(sections) - {"fleet"})
+    unknown = sorted(set(sections) - set(_SECTIONS))
     if unknown:
-        raise InputError(f"unknown option section {unknown[0]!r} (fleet options: --set "
-                         f"fleet.NAME=VALUE)")
-    opts = dict(sections.get("fleet", {}))
+        raise InputError(f"unknown option section {unknown[0]!r} (sections: "
+                         f"{', '.join(_SECTIONS)}; see agvplan algos)")
+    opts = dict(sections.pop("fleet", {}))
     opts.update({k: v for k, v in given.items() if v is not None})
-    return opts, parse_set(plain)
+    return opts, sections, parse_set(plain)
 
 
 class _ProgressBar:
@@ -140,8 +144,31 @@ class _ProgressBar:
             self.bar.stop()
 
 
+def _roadmap_fleet(target: str, json_out: Path | None, scen: str | None,
+                   agents: int | None, seed: int | None) -> bool:
+    """Plan on a roadmap (a LIF or openTCS file, or a fleet YAML whose map is one) and report;
+    False when ``target`` is a grid map or a grid fleet YAML."""
+    from agvplan.vda5050.config import plan_fleet_file, uses_roadmap
+
+    if not uses_roadmap(target):
+        return False
+    if scen is not None or agents is not None:
+        raise InputError("--scen/--agents go with a grid MAP, not with a roadmap")
+    result = plan_fleet_file(target, seed=seed or 0)
+    d = result.to_dict()
+    if json_out is not None:
+        result.write_json(json_out)
+    _summary(d, f"{d['method']} on {d['map']} (roadmap, tick {d['tick']} s)")
+    if json_out is not None:
+        typer.echo(f"wrote {json_out}")
+    if not result.solved:
+        raise typer.Exit(1)
+    return True
+
+
 def fleet_command(
-    target: Annotated[str, typer.Argument(help="a fleet YAML, or a MAP used with --scen")],
+    target: Annotated[str, typer.Argument(help="a fleet YAML, a LIF or openTCS roadmap, or a "
+                                          "MAP used with --scen")],
     scen: Annotated[str | None, typer.Option("--scen", help="MovingAI MAPF .scen file")] = None,
     agents: Annotated[int | None, typer.Option("--agents", help="first N scen rows")] = None,
     method: Annotated[str | None, typer.Option(help=_METHODS + " (default auto)")] = None,
@@ -191,15 +218,19 @@ def fleet_command(
         raise InputError(f"--delay-prob must be in [0, 1), got {delay_prob}")
     if not execute and (delay_prob != 0.0 or local is not None):
         raise InputError("--delay-prob and --local only apply with --execute")
-    local = local or "window"
+    local_flag, local = local, local or "window"
     if local not in ("order", "window"):
         raise InputError(f"--local must be 'window' or 'order', got {local!r}")
     _check_out(json_out, ".json", "--json")
     _check_out(gif, ".gif", "--gif")
-    opts, params = _fleet_options(set_, {
+    opts, sections, params = _fleet_options(set_, {
         "method": method, "time_limit": time_limit, "planner": planner, "reroute": reroute,
         "margin": margin, "order": order, "restarts": restarts,
         "reserve_starts": reserve_starts, "seed": seed})
+    if sections and not execute:
+        raise InputError(f"--set {sorted(sections)[0]}.* only applies with --execute")
+    if _roadmap_fleet(target, json_out, scen, agents, seed):
+        return
     inst = _instance(target, scen, agents, connectivity)
     bar = _ProgressBar()
     try:
@@ -209,8 +240,12 @@ def fleet_command(
     ok = result.solved
     execution = None
     if execute:
-        execution = execute_schedule(result, delay_prob=delay_prob, seed=seed or 0,
-                                     margin=margin or 0, local=local)
+        from agvplan.fleet.execute import execution_config
+
+        cfg = execution_config(sections, {"delay_prob": delay_prob, "margin": margin or 0})
+        if local_flag is not None or "local" not in sections.get("execution", {}):
+            cfg = cfg.model_copy(update={"local": local})  # an explicit --local wins over --set
+        execution = execute_schedule(result, cfg, seed=seed or 0)
         result.extra["execution"] = execution.metrics
         ok = ok and execution.metrics["collisions"] == 0 and not execution.metrics["deadlock"]
     if json_out is not None:
@@ -224,7 +259,9 @@ def fleet_command(
             paths, ids = execution.paths, [a.spec.id for a in result.agents if a.solved]
         else:
             paths, ids = result.paths(), [a.spec.id for a in result.agents]
-        animate_fleet(inst.grid, paths, gif, ids=ids, title=result.method)
+        what = "as executed" if execution is not None else "as planned"
+        animate_fleet(inst.grid, paths, gif, ids=ids,
+                      title=f"{result.method} schedule of {len(ids)} AGVs, {what}")
         typer.echo(f"wrote {gif}")
     if json_out is not None:
         typer.echo(f"wrote {json_out}")

@@ -83,7 +83,7 @@ class _Router:
         seed = int(self.rng.integers(0, 2**31 - 1))
         if a == b:
             return [a]
-        result = self.planner.plan(grid, a, b, seed=seed)
+        result = self.planner.plan(grid, a, b, seed=seed, yardstick=False)
         if result.status != Status.SOLVED or not result.path:
             return None
         return [cast(Cell, tuple(c)) for c in result.path]

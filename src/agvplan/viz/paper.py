@@ -20,8 +20,8 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from agvplan.grid import GridMap  # noqa: E402
 from agvplan.viz.plot import (  # noqa: E402
-    _COLORS,
-    _STYLES,
+    PATH_COLORS,
+    PATH_STYLES,
     plot_grid,
     plot_markers,
     plot_path,
@@ -70,8 +70,8 @@ def convergence_figure(
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore", RuntimeWarning)
                     q1, med, q3 = np.nanpercentile(arr, [25, 50, 75], axis=0)
-            color = _COLORS[i % len(_COLORS)]
-            ax.plot(it, med, color=color, linestyle=_STYLES[i % len(_STYLES)],
+            color = PATH_COLORS[i % len(PATH_COLORS)]
+            ax.plot(it, med, color=color, linestyle=PATH_STYLES[i % len(PATH_STYLES)],
                     label=f"{alg} (median of {len(hs)} runs)")
             ax.fill_between(it, q1, q3, color=color, alpha=0.15, linewidth=0)
         ax.axhline(optimum, color="black", linewidth=0.8, linestyle=":",
@@ -120,14 +120,14 @@ def paths_figure(
         row = best.get(name)
         if row is not None:
             plot_path(ax, [tuple(c) for c in row["path"]], _label(algorithm, row),
-                      color=_COLORS[0])
+                      color=PATH_COLORS[0])
             title = f"{name}: {row['length']:.4f}, {row['turns']} turns"
         else:
             title = f"{name}: no path found"
         orow = (other or {}).get(name)
         if orow is not None:
             plot_path(ax, [tuple(c) for c in orow["path"]], _label(other_algorithm, orow),
-                      color=_COLORS[1], linestyle="--", linewidth=1.3)
+                      color=PATH_COLORS[1], linestyle="--", linewidth=1.3)
         plot_markers(ax, start, goal)
         ax.set_title(title, fontsize="medium")
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), fontsize="x-small")
@@ -151,7 +151,7 @@ def ablation_figure(summary: Sequence[Mapping[str, Any]], out: Path | str) -> Pa
         for j, m in enumerate(maps):
             raw = [idx.get((m, v), {}).get(key) for v in variants]
             vals = [math.nan if v is None else factor * v for v in raw]
-            ax.barh(y + j * h, vals, height=h, color=_COLORS[j % len(_COLORS)], label=m)
+            ax.barh(y + j * h, vals, height=h, color=PATH_COLORS[j % len(PATH_COLORS)], label=m)
         ax.set_yticks(y + h * (len(maps) - 1) / 2)
         ax.set_yticklabels(variants if k == 0 else [""] * len(variants), fontsize="small")
         ax.invert_yaxis()
@@ -172,7 +172,7 @@ def scale_figure(rows: Sequence[Mapping[str, Any]], out: Path | str) -> Path:
     top = 1.05 * max([100 * r["gap"] for r in rows if r["status"] == "solved"
                       and r["gap"] is not None] or [1.0])
     for i, a in enumerate(algs):
-        color = _COLORS[i % len(_COLORS)]
+        color = PATH_COLORS[i % len(PATH_COLORS)]
         mine = [r for r in rows if r["algorithm"] == a]
         sizes = sorted({r["free_cells"] for r in mine})
         names = {r["free_cells"]: r["map"] for r in mine}

@@ -41,8 +41,8 @@ __all__ = [
 Cell = Sequence[int]
 
 #: Distinct colours and line styles for several paths on one map (colour-blind friendly).
-_COLORS = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#F0E442")
-_STYLES = ("-", "--", "-.", ":")
+PATH_COLORS = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#F0E442")
+PATH_STYLES = ("-", "--", "-.", ":")
 #: Colour of a reference path (the exact optimum) drawn over the others.
 REFERENCE_COLOR = "#000000"
 
@@ -154,7 +154,7 @@ def plot_plan(result: PlanResult, grid: GridMap, path_png: str | Path) -> Path:
     label = result.algorithm
     if result.path:
         label += f": length {result.length:.2f}, {result.turns} turns"
-    plot_path(ax, result.path, label, color=_COLORS[0])
+    plot_path(ax, result.path, label, color=PATH_COLORS[0])
     plot_markers(ax, result.start, result.goal)
     title = f"{result.algorithm} on {grid.name}: {result.status.value}"
     if result.gap is not None:
@@ -186,11 +186,11 @@ def plot_paths(
     if first is not None:
         start = first[0] if start is None else start
         goal = first[-1] if goal is None else goal
-    colors = [c for c in _COLORS if reference is None or c != REFERENCE_COLOR]
+    colors = [c for c in PATH_COLORS if reference is None or c != REFERENCE_COLOR]
     others = [(label, path) for label, path in paths.items() if label != reference]
     for i, (label, path) in enumerate(others):
         plot_path(ax, path, label, color=colors[i % len(colors)],
-                  linestyle=_STYLES[i % len(_STYLES)], alpha=0.9, linewidth=2.4, zorder=2)
+                  linestyle=PATH_STYLES[i % len(PATH_STYLES)], alpha=0.9, linewidth=2.4, zorder=2)
     if reference is not None and reference in paths:
         plot_path(ax, paths[reference], reference, color=REFERENCE_COLOR, linewidth=1.3,
                   marker="o", markersize=3.2, markerfacecolor="white", zorder=4)
