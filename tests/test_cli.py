@@ -252,7 +252,7 @@ def test_plan_json_stdout_keys_and_path(capsys):
     data = json.loads(out)  # the whole stdout is one JSON document
     assert list(data) == PLAN_KEYS == list(agvplan.result.JSON_KEYS)
     assert set(data["history"]) == HISTORY_KEYS
-    assert data["status"] == "solved" and data["algorithm"] == "iaca-adpa"
+    assert data["status"] == "solved" and data["algorithm"] == "iaca-adpa+"
     assert data["params"]["ants"] == 10 and data["iterations"] == 10
     assert all(len(v) == 10 for v in data["history"].values())
     blocked = classic_blocked()

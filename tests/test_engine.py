@@ -150,19 +150,19 @@ def test_roulette8_leaves_zero_and_overflowing_weights_to_the_caller():
 
 # ------------------------------------------------------------------------- fast = general step
 def _engine_args(monkeypatch, grid, start, goal, algorithm, **params):
-    """The arguments the planner passes to run_colony (captured on a real call), without the
-    random generator."""
+    """The problem, schedules and options the planner passes to run_colony (captured on a
+    real call)."""
     seen = {}
     real = engine.run_colony
 
-    def capture(*args):
-        seen["args"] = args
-        return real(*args)
+    def capture(problem, schedules, opts, rng, **kw):
+        seen["args"] = (problem, schedules, opts)
+        return real(problem, schedules, opts, rng, **kw)
 
     monkeypatch.setattr(colony.engine, "run_colony", capture)
     agvplan.plan(grid, start, goal, algorithm, seed=0, **params)
     monkeypatch.setattr(colony.engine, "run_colony", real)
-    return seen["args"][:-1]
+    return seen["args"]
 
 
 def _maps():
@@ -188,18 +188,42 @@ def test_fast_step_gives_the_runs_of_the_general_step(monkeypatch, algorithm):
             start, goal = grid.from_paper(*PAPER_START), grid.from_paper(*PAPER_GOAL)
         if astar(grid, start, goal)[0] is None:
             continue
-        args = list(_engine_args(monkeypatch, grid, start, goal, algorithm, ants=20,
-                                 iterations=15))
-        iopt = args[12]
-        assert iopt[engine.I_GENERAL_STEP] == 0
-        general = iopt.copy()
-        general[engine.I_GENERAL_STEP] = 1
+        problem, schedules, opts = _engine_args(monkeypatch, grid, start, goal, algorithm,
+                                                ants=20, iterations=15)
+        assert not opts.general_step
+        general = opts._replace(general_step=True)
         for seed in range(3):
-            a = engine.run_colony(*args, np.random.default_rng(seed))
-            b = engine.run_colony(*args[:12], general, *args[13:], np.random.default_rng(seed))
-            assert np.array_equal(a[0], b[0]), (name, seed)
-            assert a[1] == b[1] and a[3] == b[3], (name, seed)
-            assert np.array_equal(a[2], b[2], equal_nan=True), (name, seed)
+            a = engine.run_colony(problem, schedules, opts, np.random.default_rng(seed))
+            b = engine.run_colony(problem, schedules, general, np.random.default_rng(seed))
+            assert np.array_equal(a.best_path, b.best_path), (name, seed)
+            assert a.best_len == b.best_len and a.ant_steps == b.ant_steps, (name, seed)
+            assert np.array_equal(a.hist, b.hist, equal_nan=True), (name, seed)
+
+
+@pytest.mark.parametrize("algorithm", ["taca", "iaca", "iaca-grid", "iaca-adpa", "iaca-adpa+"])
+def test_chunks_and_sparse_tables_give_the_same_runs(monkeypatch, algorithm):
+    """Splitting a run into chunks of a few ant moves changes nothing, and on a map with many
+    more edges than ants the sparse (hash) deposit tables give the run of dense tables."""
+    rng = np.random.default_rng(3)
+    blocked = rng.random((14, 16)) < 0.25
+    blocked[0, 0] = blocked[13, 15] = False
+    grid = GridMap(blocked, "r")
+    from agvplan.planners.astar import astar
+
+    assert astar(grid, (0, 0), (15, 13))[0] is not None
+    problem, schedules, opts = _engine_args(monkeypatch, grid, (0, 0), (15, 13), algorithm,
+                                            ants=3, iterations=12)
+    sparse = engine.run_colony(problem, schedules, opts, np.random.default_rng(5))
+    monkeypatch.setattr(engine, "FIRST_CHUNK_MOVES", 7)
+    monkeypatch.setattr(engine, "CHUNK_SECONDS", 1e-9)  # every later chunk: 1000 moves
+    chunked = engine.run_colony(problem, schedules, opts, np.random.default_rng(5))
+    dense = engine.run_colony(problem, schedules, opts._replace(dense_tables=True),
+                              np.random.default_rng(5))
+    for other in (chunked, dense):
+        assert np.array_equal(sparse.best_path, other.best_path)
+        assert sparse.best_len == other.best_len and sparse.ant_steps == other.ant_steps
+        assert np.array_equal(sparse.hist, other.hist, equal_nan=True)
+    assert sparse.hist.shape[1] == 12 and np.isfinite(sparse.best_len)
 
 
 @pytest.mark.parametrize("name", ["tau0", "tau_floor"])

@@ -64,7 +64,7 @@ def plan(
     grid: GridMap,
     start: tuple[int, int],
     goal: tuple[int, int],
-    algorithm: str = "iaca-adpa",
+    algorithm: str = "iaca-adpa+",
     *,
     seed: int | None = 0,
     **params: Any,

@@ -7,6 +7,7 @@ exit code 2.
 
 from __future__ import annotations
 
+import os
 import sys
 
 import typer
@@ -53,27 +54,43 @@ def fail(message: str, code: int = 2) -> None:
     raise SystemExit(code)
 
 
+def interrupted(fast_exit: bool = False) -> None:
+    """Print ``agvplan: interrupted`` on stderr and exit with 130 (the code of SIGINT).
+
+    With ``fast_exit`` the process ends at once after flushing its output: the interpreter's
+    shutdown takes seconds once numba is loaded, and Ctrl-C should stop within one. Every file
+    agvplan writes is complete by then (atomic writes have unwound, scen rows are on disk)."""
+    print("agvplan: interrupted", file=sys.stderr)
+    if fast_exit:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(130)
+    raise SystemExit(130)
+
+
 def main(argv: list[str] | None = None) -> None:
-    """Console entry point."""
+    """Console entry point. ``argv`` None: the process's own arguments (the ``agvplan``
+    command); then Ctrl-C ends the process at once (see :func:`interrupted`)."""
     try:
         rv = app(args=argv, prog_name="agvplan", standalone_mode=False)
     except InputError as exc:
         fail(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
     except KeyboardInterrupt:
-        print("agvplan: interrupted", file=sys.stderr)
-        raise SystemExit(130) from None
+        interrupted(fast_exit=argv is None)
     except Exception as exc:
         kinds = _kinds(exc)
         if "NoArgsIsHelpError" in kinds:  # typer has printed the help already
             raise SystemExit(0) from None
         if kinds & {"UsageError", "ClickException"}:
             fail(exc.format_message().replace("\n", " "))  # type: ignore[attr-defined]
-        if "Abort" in kinds:
-            print("agvplan: interrupted", file=sys.stderr)
-            raise SystemExit(130) from None
+        if "Abort" in kinds:  # click's wrapping of a KeyboardInterrupt
+            interrupted(fast_exit=argv is None)
         if "Exit" in kinds:
             raise SystemExit(getattr(exc, "exit_code", 0)) from None
         raise
     if rv == 130:  # typer turns KeyboardInterrupt into a silent 130
-        print("agvplan: interrupted", file=sys.stderr)
+        interrupted(fast_exit=argv is None)
     raise SystemExit(rv if isinstance(rv, int) else 0)

@@ -7,11 +7,13 @@ which :func:`agvplan.cli.main` prints as one line with exit code 2. Exit codes o
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
 import re
 import typing
+from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -249,6 +251,48 @@ def _params(ants: int | None, iterations: int | None, sets: list[str] | None) ->
 # ---------------------------------------------------------------------------- plan
 
 
+@contextlib.contextmanager
+def colony_progress(label: str, delay: float = 1.0) -> Iterator[None]:
+    """A rich progress bar on stderr (iteration, best length so far) for colony runs that last
+    longer than ``delay`` seconds; nothing when stderr is not a terminal."""
+    import sys
+    import time
+
+    from agvplan.planners.aco.colony import progress_reporter
+
+    if not sys.stderr.isatty():
+        yield
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    t0 = time.perf_counter()
+    bar: dict[str, Any] = {}
+
+    def report(done: int, total: int, best: float) -> None:
+        if "progress" not in bar:
+            if time.perf_counter() - t0 < delay:
+                return
+            progress = Progress(
+                TextColumn(f"{label} iteration"), MofNCompleteColumn(), BarColumn(),
+                TextColumn("best {task.fields[best]}"), TimeElapsedColumn(),
+                console=Console(stderr=True), transient=True,
+            )
+            progress.start()
+            bar["progress"] = progress
+            bar["task"] = progress.add_task(label, total=total, best="-")
+        text = f"{best:.4f}" if math.isfinite(best) else "- (no ant arrived yet)"
+        bar["progress"].update(bar["task"], completed=done, best=text)
+
+    try:
+        with progress_reporter(report):
+            yield
+    finally:
+        if "progress" in bar:
+            bar["progress"].stop()
+
+
+
 def plan_command(
     map_: Annotated[
         str, typer.Argument(metavar="MAP", help=_MAP_HELP.format(", ".join(builtin_maps())))
@@ -259,7 +303,14 @@ def plan_command(
     goal: Annotated[
         str, typer.Option("--goal", "-g", metavar="X,Y", help="Goal cell x,y (x column, y row).")
     ],
-    algo: AlgoOpt = "iaca-adpa",
+    algo: Annotated[
+        str,
+        typer.Option(
+            "--algo", "-a",
+            help="Planner name (see `agvplan algos`). Default: iaca-adpa+, the colony that "
+            "reliably finds the optimum; the paper's method is --algo iaca-adpa.",
+        ),
+    ] = "iaca-adpa+",
     seed: SeedOpt = 0,
     ants: Annotated[
         int | None, typer.Option("--ants", help="Ants per iteration (colony planners).")
@@ -298,6 +349,9 @@ def plan_command(
     Coordinates are MovingAI's (x = column, y = row from the top, 0-based) unless
     --paper-coords is given. Exit code 0: solved; 1: no path or timeout; 2: bad input.
 
+    A colony run that takes more than about a second shows a progress bar on stderr (when
+    stderr is a terminal); Ctrl-C stops it (exit code 130).
+
     Example: agvplan plan classic --start 1,19 --goal 19,1 --paper-coords --algo iaca-adpa
     """
     planner = make_planner(algo, **_params(ants, iterations, sets))
@@ -310,7 +364,8 @@ def plan_command(
     grid = resolve_map(map_, connectivity=connectivity, corner_cutting=corner_cutting)
     s = _resolve_endpoint(grid, start, "start", paper_coords)
     g = _resolve_endpoint(grid, goal, "goal", paper_coords)
-    result = planner.plan(grid, s, g, seed=seed)
+    with colony_progress(algo):
+        result = planner.plan(grid, s, g, seed=seed)
     text = json.dumps(result.to_dict())
     notes = []
     if json_path is not None:
@@ -327,6 +382,12 @@ def plan_command(
         typer.echo(summary_line(result))
         for note in notes:
             typer.echo(note)
+    if result.status is Status.TIMEOUT and "timeout_reason" in result.extra:
+        typer.echo(
+            f"agvplan: {result.extra['timeout_reason']} (--set time_limit=..., "
+            "--set max_ant_steps=..., --algo iaca-adpa+ or --algo astar)",
+            err=True,
+        )
     if result.status is not Status.SOLVED:
         raise typer.Exit(1)
 

@@ -87,10 +87,10 @@ class IACAADPA(Colony):
     def options(self, grid):
         p = self.params
         budget = max(grid.width, grid.height) if p.rollback_budget is None else p.rollback_budget
-        ints = {
-            "rollback": int(p.rollback and budget > 0),
+        return {
+            "rollback": p.rollback and budget > 0,
             "budget": budget,
             "deadlock": {"none": 0, "branch": 1, "last_edge": 2}[p.deadlock_scope],
-            "zeta_trigger": int(p.zeta_trigger == "stagnation"),
+            "stagnation_trigger": p.zeta_trigger == "stagnation",
+            "psi": p.psi,
         }
-        return ints, {"psi": p.psi}

@@ -50,13 +50,13 @@ class IACAADPAPlus(IACAADPA):
     params: ADPAPlusParams
 
     def options(self, grid):
-        ints, floats = super().options(grid)
         p = self.params
-        ints.update(
-            mmas=int(p.mmas),
-            deposit_ants={"all": 0, "iteration_best": 1, "best_so_far": 2}[p.deposit_ants],
-            shortcut_ants=int(p.shortcut_ants),
-            local_search=int(p.local_search),
-        )
-        floats.update(mmas_ratio=p.mmas_ratio, elitist=p.elitist)
-        return ints, floats
+        return {
+            **super().options(grid),
+            "mmas": p.mmas,
+            "deposit_ants": {"all": 0, "iteration_best": 1, "best_so_far": 2}[p.deposit_ants],
+            "shortcut_ants": p.shortcut_ants,
+            "local_search": p.local_search,
+            "mmas_ratio": p.mmas_ratio,
+            "elitist": p.elitist,
+        }

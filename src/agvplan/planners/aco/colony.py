@@ -6,7 +6,10 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Literal
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field, field_validator
@@ -17,7 +20,10 @@ from agvplan.planners.aco import engine
 from agvplan.planners.base import Planner, PlannerParams
 from agvplan.result import PlanResult, Status
 
-__all__ = ["Colony", "ColonyParams", "heuristic_table"]
+__all__ = [
+    "Colony", "ColonyParams", "heuristic_table", "log_heuristic_table", "no_arrival_reason",
+    "progress_reporter",
+]
 
 
 class ColonyParams(PlannerParams):
@@ -40,7 +46,8 @@ class ColonyParams(PlannerParams):
         None,
         gt=0,
         description="stop after this many seconds, counted from the call (checked between "
-        "ants; the set-up and the first iteration always run whole)",
+        "chunks of ants, about every 0.1 s; the set-up and the first iteration always run "
+        "whole)",
     )
     smooth_path: bool = Field(
         False,
@@ -71,8 +78,10 @@ def heuristic_table(
     kind: str,
     start: tuple[int, int] | None = None,
     angle_threshold: float = 90.0,
+    cells: tuple[int, int] | None = None,
 ) -> np.ndarray:
-    """Heuristic eta for every directed edge, shape ``(n_cells * 8,)``.
+    """Heuristic eta for every directed edge, shape ``(n_cells * 8,)`` (only the cells
+    ``lo <= c < hi`` when ``cells = (lo, hi)`` is given: shape ``((hi - lo) * 8,)``).
 
     ``kind``: ``"goal"`` (1 / Euclidean distance from the candidate cell to the goal),
     ``"none"`` (1 on every legal edge: the variant computes its heuristic in the kernel),
@@ -81,8 +90,9 @@ def heuristic_table(
     direction). Each source cell's row is divided by its maximum: a per-source constant cancels
     in Eq. 2 and in the ACS argmax, and keeps ``eta ** beta`` far from underflow.
     """
-    nbr = grid.neighbor_table()
-    n = grid.n_cells
+    lo, hi = (0, grid.n_cells) if cells is None else cells
+    nbr = grid.neighbor_table()[lo:hi]
+    n = hi - lo
     gx, gy = goal
     dirs = np.array(DIRECTIONS, dtype=float)  # (8, 2)
     if kind == "none":
@@ -90,8 +100,8 @@ def heuristic_table(
     elif kind == "edge":
         val = np.broadcast_to(1.0 / DIR_COSTS, (n, 8))
     else:
-        xs = (np.arange(n) % grid.width)[:, None] + dirs[None, :, 0]
-        ys = (np.arange(n) // grid.width)[:, None] + dirs[None, :, 1]
+        xs = (np.arange(lo, hi) % grid.width)[:, None] + dirs[None, :, 0]
+        ys = (np.arange(lo, hi) // grid.width)[:, None] + dirs[None, :, 1]
         dist = np.hypot(xs - gx, ys - gy)
         val = 1.0 / np.where(dist > 0, dist, 0.5)  # 1 / dist, and 2 for the move onto the goal
         if kind == "direction":
@@ -121,6 +131,34 @@ def near_free_cells(grid: GridMap) -> np.ndarray:
 
 
 _WARM = False
+_BLOCK = 1 << 16  # cells per block of the heuristic table (bounds the temporaries)
+_PROGRESS: ContextVar[engine.Progress | None] = ContextVar("agvplan_colony_progress", default=None)
+
+
+@contextmanager
+def progress_reporter(report: engine.Progress | None) -> Iterator[None]:
+    """Within the ``with`` block, colony runs call ``report(iterations_done, iterations,
+    best_length)`` between chunks of compiled work (about every 0.1 s; a short run may never
+    call it). The command line draws its progress bar with it."""
+    token = _PROGRESS.set(report)
+    try:
+        yield
+    finally:
+        _PROGRESS.reset(token)
+
+
+def log_heuristic_table(
+    grid: GridMap, goal: tuple[int, int], kind: str, start: tuple[int, int] | None = None,
+    angle_threshold: float = 90.0,
+) -> np.ndarray:
+    """``log`` of :func:`heuristic_table` on legal edges (0 elsewhere), built block by block of
+    cells, so that its temporaries stay small on large maps."""
+    out = np.empty(grid.n_cells * 8)
+    for lo in range(0, grid.n_cells, _BLOCK):
+        hi = min(lo + _BLOCK, grid.n_cells)
+        eta = heuristic_table(grid, goal, kind, start, angle_threshold, cells=(lo, hi))
+        engine.log_table(eta, out[lo * 8 : hi * 8])
+    return out
 
 
 def _warm_up() -> None:
@@ -130,14 +168,32 @@ def _warm_up() -> None:
         return
     _WARM = True
     tiny = GridMap(np.zeros((2, 2), dtype=bool), "warm-up")
-    n = engine.N_IOPT
-    iopt = np.zeros(n, np.int64)
-    iopt[engine.I_ANTS] = iopt[engine.I_ITERATIONS] = iopt[engine.I_MAX_STEPS] = 1
     ones = np.ones(1)
-    engine.run_colony(
-        tiny.neighbor_table(), DIR_COSTS, 2, 0, 3, np.ones(32), np.ones(4, dtype=bool),
-        ones, ones, ones, ones, np.ones(2), iopt, np.ones(engine.N_FOPT), np.random.default_rng(0),
-    )
+    problem = engine.ColonyProblem(tiny.neighbor_table(), DIR_COSTS, 2, 0, 3, np.zeros(32),
+                                   np.ones(4, dtype=bool))
+    sched = engine.Schedules(ones, ones, ones, ones, np.ones(2))
+    engine.run_colony(problem, sched, engine.options(), np.random.default_rng(0))
+
+
+def no_arrival_reason(run: engine.ColonyRun, opts: engine.ColonyOptions, grid: GridMap,
+                      time_limit: float | None, runtime_s: float) -> str:
+    """Why no ant of a run reached the goal, in one sentence with what to try instead."""
+    iters = run.hist.shape[1]
+    ants = run.gave_up + run.deadlocked
+    stopped = time_limit is not None and iters < opts.iterations
+    where = f"in {iters} iteration{'s' if iters != 1 else ''} ({ants} ants, {runtime_s:.1f} s)"
+    if stopped:
+        why = f"the time limit of {time_limit:g} s ran out"
+    elif run.gave_up == ants:
+        why = (f"every ant gave up after max_ant_steps = {opts.max_steps} moves (far from the "
+               f"goal the 1/distance heuristic hardly steers on a {grid.width}x{grid.height} map)")
+    elif run.deadlocked == ants:
+        why = "every ant ended in a dead end (rollback budget spent)"
+    else:
+        why = (f"{run.gave_up} ants gave up after max_ant_steps = {opts.max_steps} moves and "
+               f"{run.deadlocked} ended in a dead end")
+    return (f"no ant reached the goal {where}: {why}; try a larger time_limit, max_ant_steps "
+            "or iterations, the iaca-adpa+ colony, or the exact astar")
 
 
 class Colony(Planner):
@@ -167,9 +223,9 @@ class Colony(Planner):
             "zeta_stag": np.full(iterations + 1, zeta),
         }
 
-    def options(self, grid: GridMap) -> tuple[dict[str, int], dict[str, float]]:
-        """Engine options beyond the shared ones (keys of :data:`engine.IOPT` / ``FOPT``)."""
-        return {}, {}
+    def options(self, grid: GridMap) -> dict[str, Any]:
+        """Engine options beyond the shared ones (fields of :class:`engine.ColonyOptions`)."""
+        return {}
 
     # -------------------------------------------------------------- the shared run
     def _solve(self, grid, start, goal, rng, result: PlanResult) -> PlanResult:
@@ -177,48 +233,27 @@ class Colony(Planner):
         _warm_up()
         t0 = time.perf_counter()
         nbr = grid.neighbor_table()
-        eta = heuristic_table(
+        leta = log_heuristic_table(
             grid, goal, self.heuristic_kind(), start, getattr(p, "angle_threshold", 90.0)
         )
-        sched = self.schedules(p.iterations)
-        iopt = np.zeros(engine.N_IOPT, np.int64)
-        fopt = np.zeros(engine.N_FOPT, np.float64)
-        iopt[engine.I_ANTS] = p.ants
-        iopt[engine.I_ITERATIONS] = p.iterations
-        iopt[engine.I_BUDGET] = max(grid.width, grid.height)
-        iopt[engine.I_DIRECTED] = int(p.directed)
-        iopt[engine.I_MAX_STEPS] = p.max_ant_steps or 10 * (grid.width + grid.height)
-        fopt[engine.F_Q] = p.Q
-        fopt[engine.F_TAU0] = p.tau0
-        fopt[engine.F_FLOOR] = p.tau_floor
-        fopt[engine.F_PSI] = 1.0
-        fopt[engine.F_MMAS_RATIO] = 50.0
-        fopt[engine.F_TIME_LIMIT] = p.time_limit or 0.0
-        fopt[engine.F_T0] = t0
-        ints, floats = self.options(grid)
-        for k, v in ints.items():
-            iopt[engine.IOPT[k]] = int(v)
-        for k, x in floats.items():
-            fopt[engine.FOPT[k]] = float(x)
-        path, best_len, hist, steps = engine.run_colony(
-            nbr,
-            DIR_COSTS,
-            grid.width,
-            grid.index(*start),
-            grid.index(*goal),
-            eta,
+        problem = engine.ColonyProblem(
+            nbr, DIR_COSTS, grid.width, grid.index(*start), grid.index(*goal), leta,
             near_free_cells(grid),
-            sched["alpha"],
-            sched["beta"],
-            sched["zeta"],
-            sched["q0"],
-            sched["zeta_stag"],
-            iopt,
-            fopt,
-            rng,
         )
+        opts = engine.options(**{
+            "ants": p.ants, "iterations": p.iterations, "budget": max(grid.width, grid.height),
+            "directed": p.directed,
+            "max_steps": p.max_ant_steps or 10 * (grid.width + grid.height),
+            "Q": p.Q, "tau0": p.tau0, "floor": p.tau_floor, "psi": 1.0, "mmas_ratio": 50.0,
+            **self.options(grid),
+        })
+        run = engine.run_colony(
+            problem, engine.Schedules(**self.schedules(p.iterations)), opts, rng,
+            time_limit=p.time_limit, t0=t0, progress=_PROGRESS.get(),
+        )
+        path, best_len, hist = run.best_path, run.best_len, run.hist
         result.runtime_s = time.perf_counter() - t0
-        result.ant_steps = int(steps)
+        result.ant_steps = run.ant_steps
         result.iterations = int(hist.shape[1])
 
         def lst(row: np.ndarray) -> list[float | None]:
@@ -236,6 +271,9 @@ class Colony(Planner):
         )
         if not math.isfinite(best_len) or len(path) == 0:
             result.status = Status.TIMEOUT
+            result.extra["timeout_reason"] = no_arrival_reason(
+                run, opts, grid, p.time_limit, result.runtime_s
+            )
             return result
         result.status = Status.SOLVED
         if p.smooth_path:

@@ -1,78 +1,218 @@
 """The compiled ant colony engine shared by every colony variant (SPEC 2, 4, 5, 6).
 
-One numba kernel, :func:`run_colony`, runs a whole colony: ant construction with the transition
-rule of Eq. 2 (roulette) or the ACS pseudo-random-proportional rule, dead-end rollback (SPEC 6.3),
-the global pheromone update of Eqs. 3-4 with the dead-end and concave-obstacle rules, and the
-variant-specific extras (fitness deposit and elbow mutation of IACA, max-min bounds, elitist
-deposit and path shortcuts of ``iaca-adpa+``). Variants differ only in the option arrays and the
-per-iteration schedules built in Python (:mod:`agvplan.planners.aco.colony`); no Python object
-enters the loop. All randomness comes from the one ``numpy.random.Generator`` passed in.
+A colony run is compiled code driven from Python in chunks: :func:`colony_setup` builds the
+run's tables (:class:`ColonyState`), :func:`colony_chunk` runs ants until a budget of ant moves
+is spent (then returns to Python, which checks the time limit, reports progress and lets
+Ctrl-C through; with ``stop`` it closes an iteration cut short by the time limit).
+:func:`run_colony` is that loop. The phases of an iteration are helpers of this file: ant
+construction with the transition rule of Eq. 2 (roulette) or the ACS pseudo-random-proportional
+rule and the dead-end rollback of SPEC 6.3 (the inner loop of :func:`colony_chunk`, with
+:func:`_roulette8` and :func:`_candidates`), the deadlock rules (:func:`_on_deadlock`), an arriving ant's
+shortcuts, elbow mutation, gradual reduction and deposit (:func:`_on_arrival`), the
+iteration-best and elitist deposits (:func:`_end_iteration`), and the evaporation of Eq. 3 with
+the max-min bounds (:func:`_evaporate_dense`, :func:`_evaporate_sparse`).
+Variants differ only in their :class:`ColonyOptions` and the per-iteration
+:class:`Schedules` built in Python (:mod:`agvplan.planners.aco.colony`); no Python object
+enters the loops. All randomness comes from the one ``numpy.random.Generator`` passed in.
 
 Pheromone lives on directed edges ``tau[cell * 8 + d]`` (``d`` indexes
 :data:`agvplan.grid.DIRECTIONS`); undirected deposits write both ``(i -> j)`` and ``(j -> i)``.
+Memory: on maps with many more edges than ants (``lazy``), the engine keeps per edge only the
+pheromone and the log heuristic (16 bytes); the transition weights are computed on use and the
+deposits, reductions and deadlock zeroings of an iteration go to a small hash table of the
+edges they touch. Small maps keep dense per-edge tables and vectorised passes.
 """
 
 from __future__ import annotations
 
+import contextlib
+import signal
+import threading
+import time
+from collections.abc import Callable, Iterator
+from typing import NamedTuple
+
 import numba as nb
 import numpy as np
 
-__all__ = ["IOPT", "FOPT", "exp_into", "log_into", "run_colony", "smooth"]
+__all__ = [
+    "ColonyOptions", "ColonyProblem", "ColonyRun", "ColonyState", "Schedules", "Touched",
+    "colony_chunk", "colony_result", "colony_setup", "exp_into", "log_into",
+    "log_table", "options", "path_stats", "run_colony", "smooth",
+]
 
-# Integer options (index into ``iopt``).
-I_ANTS = 0
-I_ITERATIONS = 1
-I_TRANSITION = 2  # 0 roulette (Eq. 2), 1 ACS pseudo-random-proportional
-I_ROLLBACK = 3  # 0 dead end fails the ant, 1 step back (SPEC 6.3)
-I_BUDGET = 4  # rollback pops per ant
-I_DEADLOCK = 5  # 0 none, 1 dead-end branch, 2 last edge
-I_DEPOSIT_QTY = 6  # 0 Q / L_k, 1 Q * F_k (IACA fitness)
-I_DEPOSIT_ANTS = 7  # 0 every arriving ant, 1 iteration-best, 2 best-so-far
-I_DIRECTED = 8
-I_ZETA_TRIGGER = 9  # 0 by iteration, 1 by stagnation
-I_MMAS = 10
-I_ELBOW = 11
-I_LOCAL_SEARCH = 12  # shortcut the iteration-best path before deposit
-I_NORMALIZE = 13  # IACA replication: normalise tau to [0, 1], best edges to 1
-I_SHORTCUT_ANTS = 14  # corner shortcuts on every arriving ant's own path
-I_MAX_STEPS = 15  # moves an ant may make before it gives up (no deadlock rule applies)
-I_TURN_HEURISTIC = 16  # eta = Q2 / (d_goal + phi1 * theta + phi2 * [turn]) (SPEC 5, IACA-grid)
-I_GENERAL_STEP = 17  # 1: never take the fast 8-direction step (tests compare the two steps)
-N_IOPT = 18
 
-# Float options (index into ``fopt``).
-F_Q = 0
-F_TAU0 = 1
-F_FLOOR = 2
-F_PSI = 3
-F_ELITIST = 4
-F_MMAS_RATIO = 5
-F_P_MUTATION = 6
-F_W_L = 7
-F_W_B = 8
-F_W_E = 9
-F_TIME_LIMIT = 10
-F_Q2 = 11
-F_PHI1 = 12
-F_PHI2 = 13
-F_T0 = 14  # perf_counter() when the run started (the time limit counts from it)
-N_FOPT = 15
+class ColonyOptions(NamedTuple):
+    """The colony kernel's options (one typed record; numba compiles it as a tuple).
 
-IOPT = {
-    "ants": I_ANTS, "iterations": I_ITERATIONS, "transition": I_TRANSITION,
-    "rollback": I_ROLLBACK, "budget": I_BUDGET, "deadlock": I_DEADLOCK,
-    "deposit_qty": I_DEPOSIT_QTY, "deposit_ants": I_DEPOSIT_ANTS, "directed": I_DIRECTED,
-    "zeta_trigger": I_ZETA_TRIGGER, "mmas": I_MMAS, "elbow": I_ELBOW,
-    "local_search": I_LOCAL_SEARCH, "normalize": I_NORMALIZE, "shortcut_ants": I_SHORTCUT_ANTS,
-    "max_steps": I_MAX_STEPS, "turn_heuristic": I_TURN_HEURISTIC,
-    "general_step": I_GENERAL_STEP,
-}
-FOPT = {
-    "Q": F_Q, "tau0": F_TAU0, "floor": F_FLOOR, "psi": F_PSI, "elitist": F_ELITIST,
-    "mmas_ratio": F_MMAS_RATIO, "p_mutation": F_P_MUTATION, "w_L": F_W_L, "w_B": F_W_B,
-    "w_E": F_W_E, "time_limit": F_TIME_LIMIT, "Q2": F_Q2, "phi1": F_PHI1, "phi2": F_PHI2,
-    "t0": F_T0,
-}
+    Build it with :func:`options`, which converts every value to its field's type (a field
+    given as a wrong type would make numba compile another version of the kernel)."""
+
+    ants: int = 1  #: K, ants per iteration
+    iterations: int = 1  #: iterations
+    acs: bool = False  #: ACS pseudo-random-proportional rule (else the roulette of Eq. 2)
+    rollback: bool = False  #: step back from a dead end (SPEC 6.3); else the ant fails
+    budget: int = 0  #: rollback pops per ant
+    deadlock: int = 0  #: pheromone zeroed on deadlock: 0 none, 1 dead-end branch, 2 last edge
+    deposit_fitness: bool = False  #: deposit Q * F_k (IACA fitness) instead of Q / L_k
+    deposit_ants: int = 0  #: who deposits: 0 every arriving ant, 1 iteration-best, 2 best-so-far
+    directed: bool = False  #: deposit on i -> j only
+    stagnation_trigger: bool = False  #: zeta by iterations without improvement
+    mmas: bool = False  #: max-min pheromone bounds
+    elbow: bool = False  #: IACA elbow mutation
+    local_search: bool = False  #: taut shortcuts of the iteration-best path before deposit
+    normalize: bool = False  #: IACA replication: tau to [0, 1], best-path edges to 1
+    shortcut_ants: bool = False  #: corner shortcuts on every arriving ant's own path
+    max_steps: int = 1  #: moves an ant may make before it gives up (no deadlock rule applies)
+    turn_heuristic: bool = False  #: eta = Q2 / (d_goal + phi1 theta + phi2 [turn]) (IACA-grid)
+    general_step: bool = False  #: never take the fast 8-direction step (tests compare them)
+    dense_tables: bool = False  #: dense deposit tables also on large maps (tests compare them)
+    Q: float = 1.0  #: deposit intensity
+    tau0: float = 1.0  #: initial pheromone
+    floor: float = 1e-12  #: pheromone floor ("zero")
+    psi: float = 1.0  #: factor on abandoned edges of ants that escaped a dead end
+    elitist: float = 0.0  #: extra deposit weight of the best-so-far path
+    mmas_ratio: float = 50.0  #: tau_max / tau_min
+    p_mutation: float = 0.0  #: elbow mutation probability per ant
+    w_L: float = 0.0  #: IACA fitness weight of the length
+    w_B: float = 0.0  #: IACA fitness weight of the inflection points
+    w_E: float = 0.0  #: IACA fitness weight of obstacle proximity
+    Q2: float = 0.0  #: numerator of the turning-cost heuristic
+    phi1: float = 0.0  #: weight of the turning angle
+    phi2: float = 0.0  #: penalty of any turn
+
+
+def options(**values: int | float | bool) -> ColonyOptions:
+    """A :class:`ColonyOptions` with ``values`` converted to the field types (unknown names:
+    ``TypeError``)."""
+    kinds = {k: type(v) for k, v in ColonyOptions._field_defaults.items()}
+    for name in values:
+        if name not in kinds:
+            raise TypeError(f"unknown colony option {name!r}")
+    return ColonyOptions(**{k: kinds[k](v) for k, v in values.items()})
+
+
+class ColonyProblem(NamedTuple):
+    """The map and the query, as the kernel reads them.
+
+    ``nbr``: int32 (n, 8) move table of :meth:`GridMap.neighbor_table`; ``costs``: float64 (8,)
+    step cost per direction; ``width``, ``start``, ``goal``: map width and flat cells; ``leta``:
+    float64 (n * 8,) log of the heuristic of every legal edge (:func:`log_table`; any
+    per-source constant); ``near_free``: bool (n,) cells with no obstacle around (IACA E)."""
+
+    nbr: np.ndarray
+    costs: np.ndarray
+    width: int
+    start: int
+    goal: int
+    leta: np.ndarray
+    near_free: np.ndarray
+
+
+class Schedules(NamedTuple):
+    """Per-iteration alpha, beta (Eqs. 5-6), retention zeta (Eq. 7 or an evaporation schedule)
+    and ACS q0, float64 (iterations,); ``zeta_stag`` (iterations + 1,): retention by number of
+    iterations without improvement (the stagnation trigger)."""
+
+    alpha: np.ndarray
+    beta: np.ndarray
+    zeta: np.ndarray
+    q0: np.ndarray
+    zeta_stag: np.ndarray
+
+
+class ColonyState(NamedTuple):
+    """Everything a run carries from one chunk to the next (arrays only; the scalars live in
+    ``ints`` and ``floats`` at the ``_S*`` / ``_F*`` indices of this module)."""
+
+    ints: np.ndarray
+    floats: np.ndarray
+    deg: np.ndarray  # general step: number of legal directions per cell
+    adj: np.ndarray  # general step: the legal directions of every cell, int8 (n, 8)
+    mask8: np.ndarray  # fast step: legal directions as bits
+    goal_dir: np.ndarray  # fast step: direction to an adjacent goal, -1 elsewhere
+    offs: np.ndarray  # flat index offset of each direction
+    tau: np.ndarray  # pheromone per directed edge
+    w: np.ndarray  # dense tables only: this iteration's weights tau^alpha eta^beta
+    lw: np.ndarray  # dense: log of the weights (work array)
+    ibits: np.ndarray  # dense: work array of the vectorised exp/log
+    illegal: np.ndarray  # dense: 0 on legal edges, -inf on the others
+    delta: np.ndarray  # dense: this iteration's deposits
+    psi_mul: np.ndarray  # dense: product of psi over this iteration's escapes
+    zero_flag: np.ndarray  # dense: edges zeroed by this iteration's deadlocks
+    turn_eta: np.ndarray  # IACA-grid: eta^beta by target cell and turn class
+    visited: np.ndarray  # ant stamps, padded by a row and a cell on both sides
+    pos: np.ndarray  # shortcut work array, all -1
+    mark: np.ndarray  # elbow mutation stamps
+    path: np.ndarray
+    pdir: np.ndarray
+    scratch: np.ndarray
+    scratch_dir: np.ndarray
+    branch: np.ndarray
+    ab_c: np.ndarray  # edges abandoned by rollback: source cells
+    ab_d: np.ndarray  # ... and directions
+    ib_path: np.ndarray
+    ib_dir: np.ndarray
+    best_path: np.ndarray
+    best_dir: np.ndarray
+    cand: np.ndarray
+    cand_w: np.ndarray
+    fw: np.ndarray
+    worst: np.ndarray
+    hist: np.ndarray  # (4, iterations): iteration-best, best-so-far, mean, arrival rate
+
+
+class Touched(NamedTuple):
+    """Sparse tables (``lazy`` runs): the edges this iteration's deposits, psi reductions and
+    deadlock zeroings touched, in an open-addressing hash table (key -1: empty)."""
+
+    key: np.ndarray  # int64 edge, -1 empty
+    delta: np.ndarray  # float64 deposits (then the edge's new pheromone)
+    psi: np.ndarray  # float64 product of the psi reductions
+    zero: np.ndarray  # bool deadlock zeroing
+    used: np.ndarray  # int64 slots in use, in order of first touch
+
+
+# scalar state: indices into ColonyState.ints
+_S_IT = 0  # current iteration (0-based)
+_S_RAN = 1  # ants run in the current iteration
+_S_STARTED = 2  # 1 once the current iteration's weights are set up
+_S_ANT_ID = 3  # visited stamp of the current ant
+_S_STEPS = 4  # ant moves so far
+_S_STAG = 5  # iterations without improvement
+_S_IB_N = 6  # nodes of the iteration-best path
+_S_ARRIVED = 7  # ants of this iteration that arrived
+_S_TOUCHED = 8  # this iteration touched psi_mul / zero_flag
+_S_BEST_N = 9  # nodes of the best-so-far path
+_S_MSTAMP = 10  # elbow mutation stamp
+_S_DONE = 11  # iterations recorded in hist
+_S_USED = 12  # slots of the Touched table in use
+_S_GAVE_UP = 13  # ants that ran out of max_steps (whole run)
+_S_DEADLOCK = 14  # ants that ended in a dead end (whole run)
+_S_LAZY = 15  # 1: transition weights computed on use (no dense weight tables)
+_S_FAST = 16  # 1: the fast 8-direction step
+_S_EIGHT = 17  # 1: the move table has diagonal moves
+_S_STOPPED = 18  # 1: the run ended (all iterations, or stopped)
+_S_SPARSE = 19  # 1: deposits, reductions and zeroings in the Touched table
+_N_S = 20
+# ... and into ColonyState.floats
+_F_U = 0  # the fast step's next uniform, drawn ahead
+_F_IB_LEN = 1
+_F_SUM_LEN = 2
+_F_BEST_LEN = 3
+_F_L_WST = 4
+_F_B_WST = 5
+_F_E_WST = 6
+_F_TURN_BETA = 7  # beta of the current turn_eta table
+_N_F = 8
+
+#: Weights on use and sparse deposit tables on maps with more edges than this per ant.
+LAZY_EDGES_PER_ANT = 64
+
+#: ``colony_chunk`` return codes
+CHUNK_FINISHED = 0  # every iteration ran
+CHUNK_PAUSED = 1  # the move budget of the chunk is spent: call again
+CHUNK_GROW = 2  # the Touched table must grow (:func:`grow_touched`) before the next ant
 
 _SQRT2 = np.sqrt(2.0)
 # The steps (dx, dy) of the 8 directions, in the order of agvplan.grid.DIRECTIONS (a test checks
@@ -205,7 +345,7 @@ def path_stats(path, n, width, costs):  # pragma: no cover - compiled
     return length, turns
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def _near_count(path, n, near_free):  # pragma: no cover - compiled
     """E_k of the IACA fitness: path cells with no obstacle among their 8 neighbours."""
     e = 0
@@ -396,7 +536,7 @@ def smooth(path, n, nbr, width, costs, eight, pos):  # pragma: no cover - compil
     return n
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def _fitness(L, B, E, wL, wB, wE, L_wst, B_wst, E_wst):  # pragma: no cover - compiled
     """IACA path fitness F_k (SPEC 5.4): 1 for the best conceivable path, 0 for the worst."""
     s = 0.0
@@ -487,31 +627,14 @@ def _elbow_mutation(
 
 
 # ---------------------------------------------------------------------------------- pheromone
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def _fill_dirs(path, n, width, pdir):  # pragma: no cover - compiled
     """``pdir[k]`` = direction of the move ``path[k-1] -> path[k]`` (k >= 1)."""
     for k in range(1, n):
         pdir[k] = _dir_between(path[k - 1], path[k], width)
 
 
-@nb.njit(cache=True)
-def _deposit(delta, nbr, path, pdir, n, amount, directed):  # pragma: no cover - compiled
-    """Add ``amount`` to every edge of ``path[:n]`` (and the reverse edges unless directed)."""
-    for k in range(1, n):
-        d = pdir[k]
-        delta[np.uint64(path[k - 1] * 8 + d)] += amount  # unsigned: no wrap-around code
-        if not directed:
-            delta[np.uint64(path[k] * 8 + ((d + 4) & 7))] += amount
-
-
-@nb.njit(cache=True, inline="always")
-def _flag_edge(flags, nbr, c, d, directed):
-    flags[c * 8 + d] = True
-    if not directed:
-        flags[nbr[c, d] * 8 + ((d + 4) & 7)] = True
-
-
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def _turns(pdir, n):  # pragma: no cover - compiled
     t = 0
     for k in range(2, n):
@@ -520,8 +643,8 @@ def _turns(pdir, n):  # pragma: no cover - compiled
     return t
 
 
-# ---------------------------------------------------------------------------------- the kernel
 
+# ---------------------------------------------------------------------------------- the fast roulette
 @nb.njit(cache=True)
 def _fallback_pick(i, vpad, mask, visited, ant_id, offs, total, u):  # pragma: no cover
     """The rare cases of :func:`_roulette8`, decided as the general step decides them: all
@@ -593,232 +716,586 @@ def _roulette8(i, vb, mask, visited, ant_id, w, o0, o1, o2, o3, o4, o5, o6, o7, 
         sel = -1
     return nc, sel, total
 
+
+# ---------------------------------------------------------------------------------- set-up
 @nb.njit(cache=True)
-def run_colony(
-    nbr, costs, width, start, goal, eta, near_free,
-    alpha_s, beta_s, zeta_s, q0_s, zeta_stag, iopt, fopt, rng,
-):  # pragma: no cover - compiled
-    """Run a colony; see the module docstring.
+def log_table(eta, out):  # pragma: no cover - compiled
+    """``out[e] = log(eta[e])`` where ``eta[e] > 0``, else 0: the kernel's log heuristic."""
+    for e in range(eta.shape[0]):
+        out[e] = np.log(eta[e]) if eta[e] > 0 else 0.0
 
-    Parameters
-    ----------
-    nbr : int32 (n, 8)
-        Move table of :meth:`GridMap.neighbor_table`.
-    costs : float64 (8,)
-        Step cost per direction.
-    width, start, goal : int
-        Map width and flat start/goal cells.
-    eta : float64 (n * 8,)
-        Heuristic value of every edge (any positive per-source scale).
-    near_free : bool (n,)
-        Cells with no obstacle in their 8-neighbourhood (the IACA E criterion).
-    alpha_s, beta_s, zeta_s, q0_s : float64 (iterations,)
-        Per-iteration alpha, beta (Eqs. 5-6), retention zeta (Eq. 7 or evaporation schedule)
-        and ACS q0.
-    zeta_stag : float64 (iterations + 1,)
-        Retention by number of iterations without improvement (stagnation trigger).
-    iopt, fopt : int64 / float64 arrays
-        Options, indices ``I_*`` / ``F_*`` of this module.
-    rng : numpy.random.Generator
 
-    Returns
-    -------
-    best_path : int64 array
-    best_len : float (inf if no ant ever arrived)
-    hist : float64 (4, iterations_run): iteration-best, best-so-far, mean, arrival rate
-    ant_steps : int
+@nb.njit(cache=True)
+def colony_setup(pb, op, rng):  # pragma: no cover - compiled
+    """The tables of a run (:class:`ColonyState`) for problem ``pb`` and options ``op``.
 
-    Notes
-    -----
-    The weights ``tau**alpha * eta**beta`` of Eq. 2 are recomputed for every edge once per
-    iteration with the vectorised ``log``/``exp`` of this module (:func:`log_into`, on
-    maps with many more edges than ants: on first use, edge by edge). The common case (roulette
-    with cached weights: every variant but ``iaca`` and ``iaca-grid``) takes the fast step: the
-    8 directions of a cell at once in :func:`_roulette8`, with neighbours found by index offsets
-    on a padded visited array and unsigned indices (numba then emits no negative-index code).
-    """
+    Dense per-edge tables only where the map has at most 64 edges per ant (else weights on use
+    and a :class:`Touched` table); path buffers of ``min(cells, max_steps) + 2`` nodes."""
+    nbr = pb.nbr
     n_cells = nbr.shape[0]
     n_edges = n_cells * 8
-    K = iopt[I_ANTS]
-    T = iopt[I_ITERATIONS]
-    acs = iopt[I_TRANSITION] == 1
-    rollback = iopt[I_ROLLBACK] == 1
-    budget = iopt[I_BUDGET]
-    deadlock = iopt[I_DEADLOCK]
-    dep_fit = iopt[I_DEPOSIT_QTY] == 1
-    dep_ants = iopt[I_DEPOSIT_ANTS]
-    directed = iopt[I_DIRECTED] == 1
-    stag_trigger = iopt[I_ZETA_TRIGGER] == 1
-    mmas = iopt[I_MMAS] == 1
-    elbow = iopt[I_ELBOW] == 1
-    local_search = iopt[I_LOCAL_SEARCH] == 1
-    normalize = iopt[I_NORMALIZE] == 1
-    shortcut_ants = iopt[I_SHORTCUT_ANTS] == 1
-    max_steps = iopt[I_MAX_STEPS]
-    turn_h = iopt[I_TURN_HEURISTIC] == 1
-    Q2 = fopt[F_Q2]
-    phi1 = fopt[F_PHI1]
-    phi2 = fopt[F_PHI2]
-    gx = goal % width
-    gy = goal // width
-    Q = fopt[F_Q]
-    floor = fopt[F_FLOOR]
-    psi = fopt[F_PSI]
-    elitist = fopt[F_ELITIST]
-    mmas_ratio = fopt[F_MMAS_RATIO]
-    p_mut = fopt[F_P_MUTATION]
-    wL = fopt[F_W_L]
-    wB = fopt[F_W_B]
-    wE = fopt[F_W_E]
-    time_limit = fopt[F_TIME_LIMIT]
-
-    lazy = n_edges > 64 * K  # weights on first use (large maps), else all once per iteration
-    # compact adjacency (the legal directions of every cell, for the general step) and, for
-    # the fast step, the same as bit masks and the direction to an adjacent goal
-    deg = np.zeros(n_cells, np.int64)
-    adj = np.empty((n_cells, 8), np.int64)
-    adj_j = np.empty((n_cells, 8), np.int64)
-    mask8 = np.zeros(n_cells, np.int64)
-    goal_dir = np.full(n_cells, -1, np.int64)
+    lazy = n_edges > LAZY_EDGES_PER_ANT * op.ants
+    sparse = lazy and not op.dense_tables
+    fast = not (op.acs or op.turn_heuristic or lazy or op.elbow or op.general_step)
+    # compact adjacency for the general step; bit masks and the direction to an adjacent goal
+    # for the fast step
+    ng = 0 if fast else n_cells
+    nf = n_cells if fast else 0
+    deg = np.zeros(ng, np.int8)
+    adj = np.zeros((ng, 8), np.int8)
+    mask8 = np.zeros(nf, np.int64)
+    goal_dir = np.full(nf, -1, np.int64)
     eight = False
     for c in range(n_cells):
         for d in range(8):
             j = nbr[c, d]
             if j >= 0:
-                adj[c, deg[c]] = d
-                adj_j[c, deg[c]] = j
-                deg[c] += 1
-                mask8[c] |= 1 << d
-                if j == goal:
-                    goal_dir[c] = d
                 if d & 1:
                     eight = True
-    # log eta on legal edges; ``illegal`` is -inf on the others, which makes their weight 0
-    legal = np.zeros(n_edges)
-    illegal = np.full(n_edges, -np.inf)
-    leta = np.zeros(n_edges)
-    for e in range(n_edges):
-        if eta[e] > 0:
-            legal[e] = 1.0
-            illegal[e] = 0.0
-            leta[e] = np.log(eta[e])
-    # fast step (roulette, weights cached per edge): neighbour offsets, visited stamps padded
-    # by a row and a cell on both sides so that i + offset stays inside
-    # (no other random draw may come between two steps: the fast step draws one ahead)
-    fast = not (acs or turn_h or lazy or elbow) and iopt[I_GENERAL_STEP] == 0
+                if fast:
+                    mask8[c] |= 1 << d
+                    if j == pb.goal:
+                        goal_dir[c] = d
+                else:
+                    adj[c, deg[c]] = d
+                    deg[c] += 1
     offs = np.empty(8, np.int64)
     for d in range(8):
-        offs[d] = _OFF_X[d] + _OFF_Y[d] * width
-    vpad = width + 1
-    # (as unsigned integers: i + vpad + offset wraps round to the right slot)
-    uoffs = offs.astype(np.uint64)
-    o0, o1, o2, o3, o4, o5, o6, o7 = (uoffs[0], uoffs[1], uoffs[2], uoffs[3],
-                                      uoffs[4], uoffs[5], uoffs[6], uoffs[7])
-
-    # weights: all edges once per iteration on small maps, lazily (first use) on large ones
-    tau = np.full(n_edges, fopt[F_TAU0])
-    lw = np.empty(n_edges)  # log of the weights: alpha * log(tau) + beta * log(eta)
-    ibits = np.empty(n_edges, np.int64)  # work array of the vectorised exp/log
-    delta = np.zeros(n_edges)
-    psi_mul = np.ones(n_edges)  # product of psi over this iteration's escapes per edge
-    zero_flag = np.zeros(n_edges, np.bool_)
-    w = np.zeros(n_edges)
-    w_stamp = np.full(n_edges, -1, np.int64)
-    visited = np.zeros(n_cells + 2 * (width + 1), np.int64)  # slot of cell c: c + vpad
+        offs[d] = _OFF_X[d] + _OFF_Y[d] * pb.width
+    nd = 0 if lazy else n_edges
+    illegal = np.zeros(nd)  # -inf on illegal edges makes their weight 0
+    for e in range(nd):
+        if nbr[e >> 3, e & 7] < 0:
+            illegal[e] = -np.inf
+    cap = min(n_cells, op.max_steps) + 2  # a path never has more nodes than moves + 1
+    ints = np.zeros(_N_S, np.int64)
+    ints[_S_LAZY] = 1 if lazy else 0
+    ints[_S_SPARSE] = 1 if sparse else 0
+    ints[_S_FAST] = 1 if fast else 0
+    ints[_S_EIGHT] = 1 if eight else 0
+    floats = np.zeros(_N_F)
+    floats[_F_IB_LEN] = np.inf
+    floats[_F_BEST_LEN] = np.inf
+    floats[_F_TURN_BETA] = np.nan
+    tau = np.full(n_edges, op.tau0)
+    w = np.zeros(nd)
+    lw = np.empty(nd)
+    ibits = np.empty(nd, np.int64)
+    ns = 0 if sparse else n_edges
+    delta = np.zeros(ns)
+    psi_mul = np.ones(ns)
+    zero_flag = np.zeros(ns, np.bool_)
+    turn_eta = np.zeros(n_cells * 5 if op.turn_heuristic else 0)
+    visited = np.zeros(n_cells + 2 * (pb.width + 1), np.int64)  # slot of cell c: c + vpad
     pos = np.full(n_cells, -1, np.int64)
-    mark = np.zeros(n_cells, np.int64)
-    mstamp = 0
-
-    cap = n_cells + 2
+    mark = np.zeros(n_cells if op.elbow else 0, np.int64)
     path = np.empty(cap, np.int64)
     pdir = np.zeros(cap, np.int64)
     scratch = np.empty(cap, np.int64)
     scratch_dir = np.empty(cap, np.int64)
     branch = np.empty(cap, np.int64)
-    ab_c = np.empty(budget + 1, np.int64)
-    ab_d = np.empty(budget + 1, np.int64)
+    ab_c = np.empty(op.budget + 1, np.int64)
+    ab_d = np.empty(op.budget + 1, np.int64)
     ib_path = np.empty(cap, np.int64)
     ib_dir = np.zeros(cap, np.int64)
     best_path = np.empty(cap, np.int64)
     best_dir = np.zeros(cap, np.int64)
-    best_n = 0
-    best_len = np.inf
     cand = np.empty(8, np.int64)
     cand_w = np.empty(8, np.float64)
+    hist = np.full((4, op.iterations), np.nan)
+    st = ColonyState(
+        ints, floats, deg, adj, mask8, goal_dir, offs, tau, w, lw, ibits, illegal, delta,
+        psi_mul, zero_flag, turn_eta, visited, pos, mark, path, pdir, scratch, scratch_dir,
+        branch, ab_c, ab_d, ib_path, ib_dir, best_path, best_dir, cand, cand_w, np.zeros(3),
+        np.zeros(3), hist,
+    )
+    # (no other random draw may come between two steps: the fast step draws one ahead)
+    floats[_F_U] = rng.random() if fast else 0.0
+    return st
 
-    hist = np.full((4, T), np.nan)
-    ant_steps = 0
-    stagnation = 0
-    L_wst = 0.0
-    B_wst = 0.0
-    E_wst = 0.0
-    fw = np.zeros(3)
-    worst = np.zeros(3)
-    ant_id = 0
-    t_start = fopt[F_T0]
-    if time_limit > 0 and t_start <= 0:
-        with nb.objmode(t_start="float64"):
-            t_start = _now()
-    iters_done = 0
-    t_last = t_start
-    per_ant_clock = False  # the first iteration always runs whole; then as its cost says
 
-    turn_eta = np.zeros(n_cells * 5 if turn_h else 0)
-    u_next = rng.random() if fast else 0.0  # the fast step's next uniform, drawn ahead
-    turn_beta = np.nan
-    for it in range(T):
-        alpha = alpha_s[it]
-        beta = beta_s[it]
-        if stag_trigger:
-            zeta = zeta_stag[min(stagnation, T)]
+@nb.njit(cache=True)
+def new_touched(capacity):  # pragma: no cover - compiled
+    """An empty :class:`Touched` table of ``capacity`` slots (a power of two)."""
+    key = np.full(capacity, -1, np.int64)
+    delta = np.zeros(capacity)
+    psi = np.ones(capacity)
+    zero = np.zeros(capacity, np.bool_)
+    used = np.empty(capacity // 2 + 1, np.int64)
+    return Touched(key, delta, psi, zero, used)
+
+
+@nb.njit(cache=True)
+def grow_touched(tb, ints, capacity):  # pragma: no cover - compiled
+    """``tb`` rehashed into a new table of ``capacity`` slots (``ints``: the run's scalars)."""
+    new = new_touched(capacity)
+    n_used = ints[_S_USED]
+    ints[_S_USED] = 0
+    for q in range(n_used):
+        s = tb.used[q]
+        t = _slot(new.key, new.used, ints, tb.key[s])
+        new.delta[t] = tb.delta[s]
+        new.psi[t] = tb.psi[s]
+        new.zero[t] = tb.zero[s]
+    return new
+
+
+def touched_needs(state: ColonyState, op: ColonyOptions) -> int:
+    """Slots one ant or one iteration's end may add to the :class:`Touched` table."""
+    cap = state.path.shape[0]
+    return max(2 * (cap + op.budget + 2), 4 * cap + 4)
+
+
+@nb.njit(cache=True, inline="always")
+def _slot(key, used, ints, e):
+    """Slot of edge ``e`` in a Touched table, inserted if new (linear probing)."""
+    mask = key.shape[0] - 1
+    s = np.int64((np.uint64(e) * np.uint64(0x9E3779B97F4A7C15)) >> np.uint64(32)) & mask
+    while True:
+        k = key[s]
+        if k == e:
+            return s
+        if k < 0:
+            key[s] = e
+            used[ints[_S_USED]] = s
+            ints[_S_USED] += 1
+            return s
+        s = (s + 1) & mask
+
+
+# ---------------------------------------------------------------------------------- touches
+# An iteration's deposits, psi reductions and deadlock zeroings go to "accumulators": the
+# dense per-edge arrays (index = edge) or the Touched table (index = _slot of the edge), chosen
+# by ``sparse``; ``key``, ``used`` and ``ints`` are the table's (unused when dense).
+@nb.njit(cache=True, _nrt=False)
+def _deposit(path, pdir, n, amount, directed, sparse, key, used, ints, acc):  # pragma: no cover
+    """Add ``amount`` to every edge of ``path[:n]`` (and the reverse edges unless directed)."""
+    if sparse:
+        for k in range(1, n):
+            d = pdir[k]
+            acc[_slot(key, used, ints, path[k - 1] * 8 + d)] += amount
+            if not directed:
+                acc[_slot(key, used, ints, path[k] * 8 + ((d + 4) & 7))] += amount
+        return
+    for k in range(1, n):
+        d = pdir[k]
+        acc[np.uint64(path[k - 1] * 8 + d)] += amount  # unsigned: no wrap-around code
+        if not directed:
+            acc[np.uint64(path[k] * 8 + ((d + 4) & 7))] += amount
+
+
+@nb.njit(cache=True, inline="always")
+def _edge_pair(nbr, c, d):
+    """Edge (c, d) and its reverse."""
+    return c * 8 + d, nbr[c, d] * 8 + ((d + 4) & 7)
+
+
+@nb.njit(cache=True, _nrt=False)
+def _flag_edge(nbr, c, d, directed, sparse, key, used, ints, zero):  # pragma: no cover
+    """Deadlock zeroing of edge (c, d) (and its reverse unless directed)."""
+    e, r = _edge_pair(nbr, c, d)
+    zero[_slot(key, used, ints, e) if sparse else e] = True
+    if not directed:
+        zero[_slot(key, used, ints, r) if sparse else r] = True
+
+
+@nb.njit(cache=True, _nrt=False)
+def _reduce_edge(nbr, c, d, psi, directed, sparse, key, used, ints, mul):  # pragma: no cover
+    """Gradual reduction (factor psi) of the abandoned edge (c, d) and its reverse."""
+    e, r = _edge_pair(nbr, c, d)
+    mul[_slot(key, used, ints, e) if sparse else e] *= psi
+    if not directed:
+        mul[_slot(key, used, ints, r) if sparse else r] *= psi
+
+
+# ---------------------------------------------------------------------------------- construction
+@nb.njit(cache=True, inline="always")
+def _candidates(
+    i, p, goal, vpad, lazy, turn_h, acs, ant_id, alpha, beta, q0, visited, w, tau, leta, nbr,
+    deg, adj, pdir, cand, cand_w, turn_eta, rng,
+):
+    """The general step from cell ``i``: the unvisited legal moves with their weights (cached
+    per iteration, or computed on use when ``lazy``; times the IACA-grid turn heuristic) and
+    the transition rule's choice. Returns ``(candidates, direction)``: 2 and the direction to
+    an adjacent goal, 0 at a dead end."""
+    nc = 0
+    total = 0.0
+    base = i * 8
+    ui = np.uint64(i)
+    for k in range(deg[ui]):
+        d = np.int64(adj[ui, k])
+        j = np.int64(nbr[ui, d])
+        if visited[np.uint64(j + vpad)] == ant_id:
+            continue
+        if j == goal:
+            return 2, d  # not a dead end; the exact count does not matter at the goal
+        e = np.uint64(base + d)
+        if lazy:
+            we = np.exp(alpha * np.log(tau[e]) + beta * leta[e])
         else:
-            zeta = zeta_s[it]
-        q0 = q0_s[it]
-        ib_len = np.inf
-        ib_n = 0
-        arrived = 0
-        sum_len = 0.0
-        touched_any = False
-        if turn_h and beta != turn_beta:
-            # eta = (Q2 / (d_goal + phi1 * theta + phi2 * [turn]))^beta for every cell and
-            # turn of k * 45 degrees (k = 0..4), rebuilt only when beta changes
-            for c in range(n_cells):
-                dgoal = np.hypot(c % width - gx, c // width - gy)
-                for k in range(5):
-                    theta = k * (np.pi / 4)
-                    turn = phi2 if theta > 0 else 0.0
-                    den = dgoal + phi1 * theta + turn  # 0 only on the goal: never a candidate
-                    turn_eta[c * 5 + k] = (Q2 / den) ** beta if den > 0 else 0.0
-            turn_beta = beta
-        if not lazy:
-            # w = tau^alpha * eta^beta (Eq. 2) on every edge, in three vectorised passes
-            log_into(tau, lw, ibits)
-            for e in range(n_edges):
-                lw[e] = alpha * lw[e] + beta * leta[e] + illegal[e]
-            exp_into(lw, w, ibits)  # distinct arrays: LLVM's alias check keeps the SIMD path
+            we = w[e]
+        if turn_h:
+            # direction-dependent heuristic: by target cell and turn class (this variant's
+            # edge table eta is all ones, so the weight above is tau^alpha)
+            k_turn = 0
+            if p > 0:
+                diff = abs(d - pdir[p])
+                k_turn = min(diff, 8 - diff)
+            we = we * turn_eta[j * 5 + k_turn]
+        cand[nc] = d
+        cand_w[nc] = we
+        total += we
+        nc += 1
+    if nc == 0:
+        return 0, -1
+    return nc, _pick(cand, cand_w, nc, total, acs, q0, rng)
 
-        out_of_time = False
-        ran = 0
-        for _ant in range(K):
-            # the clock costs microseconds: read it between ants only when iterations are slow
-            if per_ant_clock:
-                with nb.objmode(now_ant="float64"):
-                    now_ant = _now()
-                if now_ant - t_start > time_limit:
-                    out_of_time = True
-                    break
-            ran += 1
-            ant_id += 1
+
+@nb.njit(cache=True, inline="always")
+def _pick(cand, cand_w, nc, total, acs, q0, rng):
+    """The transition rule over ``nc`` candidates: ACS (argmax with probability q0, ties
+    broken uniformly) or the roulette of Eq. 2 (uniform when every weight is 0)."""
+    chosen = cand[nc - 1]
+    if acs and rng.random() <= q0:
+        bw = -1.0
+        nt = 0
+        for q in range(nc):
+            if cand_w[q] > bw:
+                bw = cand_w[q]
+                nt = 1
+            elif cand_w[q] == bw:
+                nt += 1
+        pick = int(rng.random() * nt) if nt > 1 else 0
+        for q in range(nc):
+            if cand_w[q] == bw:
+                if pick == 0:
+                    return cand[q]
+                pick -= 1
+    elif total > 0.0:
+        r = rng.random() * total
+        acc = 0.0
+        for q in range(nc):
+            acc += cand_w[q]
+            if r < acc:
+                return cand[q]
+    else:
+        chosen = cand[int(rng.random() * nc)]
+    return chosen
+
+
+# ---------------------------------------------------------------------------------- one ant's end
+@nb.njit(cache=True, _nrt=False)
+def _on_deadlock(
+    op, p, n_ab, path, pdir, ab_c, ab_d, branch, nbr, sparse, key, used, ints, zero,
+):  # pragma: no cover - compiled
+    """Deadlock (SPEC 6.3): zero the dead-end branch ("set to zero") or its last edge."""
+    directed = op.directed
+    if op.deadlock == 1:
+        ints[_S_TOUCHED] = 1
+        for q in range(n_ab):
+            _flag_edge(nbr, ab_c[q], ab_d[q], directed, sparse, key, used, ints, zero)
+        last_branch = 0
+        for q in range(p - 1, -1, -1):
+            if branch[q] >= 2:
+                last_branch = q
+                break
+        for q in range(last_branch + 1, p + 1):
+            _flag_edge(nbr, path[q - 1], pdir[q], directed, sparse, key, used, ints, zero)
+    elif op.deadlock == 2:
+        ints[_S_TOUCHED] = 1
+        if n_ab > 0:
+            _flag_edge(nbr, ab_c[n_ab - 1], ab_d[n_ab - 1], directed, sparse, key, used, ints,
+                       zero)
+        elif p > 0:
+            _flag_edge(nbr, path[p - 1], pdir[p], directed, sparse, key, used, ints, zero)
+
+
+@nb.njit(cache=True)
+def _on_arrival(
+    op, p, L, n_ab, path, pdir, nbr, costs, width, near_free, pos, scratch, scratch_dir, mark,
+    fw, worst, ints, floats, ab_c, ab_d, ib_path, ib_dir, sparse, key, used, acc, mul, rng,
+):  # pragma: no cover - compiled
+    """An arriving ant: corner shortcuts, elbow mutation, gradual reduction of its abandoned
+    edges (into ``mul``), its deposit (every-ant deposit, Q / L_k or Q * F_k, into ``acc``)
+    and the iteration-best path."""
+    n = p + 1
+    changed = False
+    if op.shortcut_ants:
+        n2 = _shortcut_corners(path, pdir, n, nbr, pos, scratch, scratch_dir)
+        if n2 != n:
+            n = n2
+            L = 0.0
+            for q in range(1, n):
+                L += costs[pdir[q]]
+    if op.elbow and n >= 3 and rng.random() < op.p_mutation:
+        # running maxima including this ant, so that F is defined for it
+        fw[0], fw[1], fw[2] = op.w_L, op.w_B, op.w_E
+        worst[0] = max(floats[_F_L_WST], L)
+        worst[1] = max(floats[_F_B_WST], _turns(pdir, n))
+        worst[2] = max(floats[_F_E_WST], _near_count(path, n, near_free))
+        ints[_S_MSTAMP] += 1
+        _elbow_mutation(path, n, nbr, width, costs, rng, mark, ints[_S_MSTAMP], near_free, fw,
+                        worst)
+        ints[_S_MSTAMP] += 1
+        changed = True
+    if changed:
+        _fill_dirs(path, n, width, pdir)
+        L = 0.0
+        for q in range(1, n):
+            L += costs[pdir[q]]
+    ints[_S_ARRIVED] += 1
+    floats[_F_SUM_LEN] += L
+    # concave obstacle escaped without deadlock: gradual reduction of abandoned edges
+    if n_ab > 0 and op.psi < 1.0:
+        ints[_S_TOUCHED] = 1
+        for q in range(n_ab):
+            _reduce_edge(nbr, ab_c[q], ab_d[q], op.psi, op.directed, sparse, key, used, ints,
+                         mul)
+    if op.deposit_ants == 0:
+        if op.deposit_fitness:
+            B = _turns(pdir, n)
+            E = _near_count(path, n, near_free)
+            floats[_F_L_WST] = max(floats[_F_L_WST], L)
+            floats[_F_B_WST] = max(floats[_F_B_WST], B)
+            floats[_F_E_WST] = max(floats[_F_E_WST], E)
+            amount = op.Q * _fitness(L, B, E, op.w_L, op.w_B, op.w_E, floats[_F_L_WST],
+                                     floats[_F_B_WST], floats[_F_E_WST])
+        else:
+            amount = op.Q / L
+        _deposit(path, pdir, n, amount, op.directed, sparse, key, used, ints, acc)
+    if L < floats[_F_IB_LEN] - 1e-12:
+        floats[_F_IB_LEN] = L
+        ints[_S_IB_N] = n
+        for q in range(n):
+            ib_path[q] = path[q]
+            ib_dir[q] = pdir[q]
+
+
+# ---------------------------------------------------------------------------------- iterations
+@nb.njit(cache=True)
+def _begin_iteration(
+    op, alpha, beta, ints, floats, lazy, nbr, width, goal, tau, leta, lw, ibits, illegal, w,
+    turn_eta,
+):  # pragma: no cover - compiled
+    """Per-iteration set-up: the turn table (when beta changed) and, with dense tables, the
+    weights tau^alpha eta^beta of Eq. 2 on every edge in three vectorised passes."""
+    if op.turn_heuristic and beta != floats[_F_TURN_BETA]:
+        # eta = (Q2 / (d_goal + phi1 * theta + phi2 * [turn]))^beta for every cell and turn of
+        # k * 45 degrees (k = 0..4), rebuilt only when beta changes
+        gx = goal % width
+        gy = goal // width
+        for c in range(nbr.shape[0]):
+            dgoal = np.hypot(c % width - gx, c // width - gy)
+            for k in range(5):
+                theta = k * (np.pi / 4)
+                turn = op.phi2 if theta > 0 else 0.0
+                den = dgoal + op.phi1 * theta + turn  # 0 only on the goal: never a candidate
+                turn_eta[c * 5 + k] = (op.Q2 / den) ** beta if den > 0 else 0.0
+        floats[_F_TURN_BETA] = beta
+    if not lazy:
+        log_into(tau, lw, ibits)
+        for e in range(lw.shape[0]):
+            lw[e] = alpha * lw[e] + beta * leta[e] + illegal[e]
+        exp_into(lw, w, ibits)  # distinct arrays: LLVM's alias check keeps the SIMD path
+    floats[_F_IB_LEN] = np.inf
+    floats[_F_SUM_LEN] = 0.0
+    ints[_S_IB_N] = 0
+    ints[_S_ARRIVED] = 0
+    ints[_S_TOUCHED] = 0
+    ints[_S_RAN] = 0
+    ints[_S_STARTED] = 1
+
+
+@nb.njit(cache=True)
+def _end_iteration(
+    op, it, zeta, ints, floats, nbr, costs, width, eight, pos, tau, ib_path, ib_dir, best_path,
+    best_dir, hist, sparse, key, used, acc, mul, zero,
+):  # pragma: no cover - compiled
+    """Iteration bookkeeping: shortcuts of the iteration-best path, best-so-far, stagnation,
+    the iteration-best / best-so-far / elitist deposits, the pheromone update (retention
+    ``zeta``) and the history row."""
+    ib_n = ints[_S_IB_N]
+    ib_len = floats[_F_IB_LEN]
+    if ib_n > 0 and op.local_search:
+        ib_n = smooth(ib_path, ib_n, nbr, width, costs, eight, pos)
+        _fill_dirs(ib_path, ib_n, width, ib_dir)
+        ib_len = 0.0
+        for q in range(1, ib_n):
+            ib_len += costs[ib_dir[q]]
+    if ib_n > 0 and ib_len < floats[_F_BEST_LEN] - 1e-9:
+        floats[_F_BEST_LEN] = ib_len
+        ints[_S_BEST_N] = ib_n
+        for q in range(ib_n):
+            best_path[q] = ib_path[q]
+            best_dir[q] = ib_dir[q]
+        ints[_S_STAG] = 0
+    else:
+        ints[_S_STAG] += 1
+    best_n = ints[_S_BEST_N]
+    best_len = floats[_F_BEST_LEN]
+    directed = op.directed
+    if op.deposit_ants == 1 and ib_n > 0:
+        _deposit(ib_path, ib_dir, ib_n, op.Q / ib_len, directed, sparse, key, used, ints, acc)
+    elif op.deposit_ants == 2 and best_n > 0:
+        _deposit(best_path, best_dir, best_n, op.Q / best_len, directed, sparse, key, used, ints,
+                 acc)
+    if op.elitist > 0 and best_n > 0:
+        _deposit(best_path, best_dir, best_n, op.elitist * op.Q / best_len, directed, sparse,
+                 key, used, ints, acc)
+    # Eq. 3: tau <- zeta * tau + delta; then gradual reduction, deadlock zeroing, bounds
+    tmax = np.inf
+    tmin = op.floor
+    if op.mmas and best_n > 0:
+        tmax = op.Q / (max(1.0 - zeta, 1e-3) * best_len)
+        tmin = max(tmax / op.mmas_ratio, op.floor)
+    if sparse:
+        _evaporate_sparse(tau, key, used, ints, acc, mul, zero, zeta, tmax, tmin, op.floor)
+    else:
+        _evaporate_dense(tau, acc, mul, zero, zeta, tmax, tmin, op.floor, ints[_S_TOUCHED] == 1)
+    if op.normalize:
+        _normalize(tau, nbr, best_path, best_dir, best_n, op.floor, directed)
+    ran = ints[_S_RAN]
+    arrived = ints[_S_ARRIVED]
+    hist[0, it] = ib_len if ib_n > 0 else np.nan
+    hist[1, it] = best_len if best_n > 0 else np.nan
+    hist[2, it] = floats[_F_SUM_LEN] / arrived if arrived > 0 else np.nan
+    hist[3, it] = arrived / ran if ran > 0 else 0.0
+    ints[_S_DONE] = it + 1
+    ints[_S_IT] = it + 1
+    ints[_S_STARTED] = 0
+
+
+@nb.njit(cache=True)
+def _evaporate_dense(tau, delta, psi_mul, zero_flag, zeta, tmax, tmin, floor, touched):
+    """Eq. 3 on dense tables, with the psi reduction and the deadlock zeroing, branch-free;
+    the tables are reset for the next iteration."""  # pragma: no cover - compiled
+    n_edges = tau.shape[0]
+    if touched:
+        for e in range(n_edges):
+            t = (zeta * tau[e] + delta[e]) * psi_mul[e]
+            t = floor if zero_flag[e] else t
+            tau[e] = max(min(t, tmax), tmin)
+        psi_mul[:] = 1.0
+        zero_flag[:] = False
+    else:
+        for e in range(n_edges):
+            tau[e] = max(min(zeta * tau[e] + delta[e], tmax), tmin)
+    delta[:] = 0.0
+
+
+@nb.njit(cache=True)
+def _evaporate_sparse(tau, key, used, ints, delta, psi_mul, zero, zeta, tmax, tmin, floor):
+    """Eq. 3 with a Touched table: the touched edges exactly as in the dense update, every
+    other edge ``zeta * tau`` (no deposit, no reduction); then the table is emptied."""
+    n_used = ints[_S_USED]  # pragma: no cover - compiled
+    for q in range(n_used):
+        s = used[q]
+        t = (zeta * tau[key[s]] + delta[s]) * psi_mul[s]
+        t = floor if zero[s] else t
+        delta[s] = max(min(t, tmax), tmin)  # the edge's new pheromone
+    for e in range(tau.shape[0]):
+        tau[e] = max(min(zeta * tau[e], tmax), tmin)
+    for q in range(n_used):
+        s = used[q]
+        tau[key[s]] = delta[s]
+        key[s] = -1
+        delta[s] = 0.0
+        psi_mul[s] = 1.0
+        zero[s] = False
+    ints[_S_USED] = 0
+
+
+@nb.njit(cache=True)
+def _normalize(tau, nbr, best_path, best_dir, best_n, floor, directed):  # pragma: no cover
+    """IACA replication: tau divided by its maximum over legal edges, best-path edges 1."""
+    tm = 0.0
+    for e in range(tau.shape[0]):
+        if nbr[e >> 3, e & 7] >= 0 and tau[e] > tm:
+            tm = tau[e]
+    for e in range(tau.shape[0]):
+        tau[e] = max(tau[e] / tm, floor)
+    for q in range(1, best_n):
+        d = best_dir[q]
+        tau[best_path[q - 1] * 8 + d] = 1.0
+        if not directed:
+            tau[best_path[q] * 8 + ((d + 4) & 7)] = 1.0
+
+
+# ---------------------------------------------------------------------------------- chunks
+@nb.njit(cache=True)
+def colony_chunk(pb, sc, op, st, tb, rng, max_moves, stop):  # pragma: no cover - compiled
+    """Run ants until ``max_moves`` ant moves are spent (checked between ants), the
+    :class:`Touched` table needs room, or every iteration ran; returns ``CHUNK_*``.
+
+    ``stop``: end the run now instead: an iteration cut short records what its ants did (and
+    updates the pheromone); one whose first ant has not run is dropped."""
+    # every array is taken out of its record once per chunk: the helpers get plain arrays
+    # (a record passed to or read in a per-ant helper costs reference counting per member)
+    ints, floats = st.ints, st.floats
+    nbr, costs, width, start, goal, leta, near_free = (
+        pb.nbr, pb.costs, pb.width, pb.start, pb.goal, pb.leta, pb.near_free
+    )
+    deg, adj, mask8, goal_dir, offs, tau = st.deg, st.adj, st.mask8, st.goal_dir, st.offs, st.tau
+    w, lw, ibits, illegal, turn_eta = st.w, st.lw, st.ibits, st.illegal, st.turn_eta
+    visited, pos, mark, path, pdir = st.visited, st.pos, st.mark, st.path, st.pdir
+    scratch, scratch_dir, branch, ab_c, ab_d = (
+        st.scratch, st.scratch_dir, st.branch, st.ab_c, st.ab_d
+    )
+    ib_path, ib_dir, best_path, best_dir = st.ib_path, st.ib_dir, st.best_path, st.best_dir
+    cand, cand_w, fw, worst, hist = st.cand, st.cand_w, st.fw, st.worst, st.hist
+    sparse = ints[_S_SPARSE] == 1
+    lazy = ints[_S_LAZY] == 1
+    fast = ints[_S_FAST] == 1
+    eight = ints[_S_EIGHT] == 1
+    key, used = tb.key, tb.used
+    if sparse:
+        acc, mul, zero = tb.delta, tb.psi, tb.zero
+    else:
+        acc, mul, zero = st.delta, st.psi_mul, st.zero_flag
+    # (as unsigned integers: i + vpad + offset wraps round to the right slot)
+    uoffs = offs.astype(np.uint64)
+    o0, o1, o2, o3, o4, o5, o6, o7 = (uoffs[0], uoffs[1], uoffs[2], uoffs[3],
+                                      uoffs[4], uoffs[5], uoffs[6], uoffs[7])
+    max_steps, budget, rollback = op.max_steps, op.budget, op.rollback
+    acs, turn_h = op.acs, op.turn_heuristic
+    vpad = width + 1
+    cap = path.shape[0]
+    per_ant = 2 * (cap + op.budget + 2)
+    end_need = 4 * cap + 4
+    room = key.shape[0] // 2
+    T = op.iterations
+    steps0 = ints[_S_STEPS]
+    while ints[_S_IT] < T:
+        it = ints[_S_IT]
+        alpha, beta, q0 = sc.alpha[it], sc.beta[it], sc.q0[it]
+        if stop and (ints[_S_STARTED] == 0 or ints[_S_RAN] == 0):
+            break
+        if ints[_S_STARTED] == 0:
+            _begin_iteration(op, alpha, beta, ints, floats, lazy, nbr, width, goal, tau, leta,
+                             lw, ibits, illegal, w, turn_eta)
+        while ints[_S_RAN] < op.ants and not stop:
+            if ints[_S_STEPS] - steps0 >= max_moves:
+                return CHUNK_PAUSED
+            if sparse and ints[_S_USED] + per_ant > room:
+                return CHUNK_GROW
+            ints[_S_RAN] += 1
+            ints[_S_ANT_ID] += 1
+            ant_id = ints[_S_ANT_ID]
             visited[start + vpad] = ant_id
             path[0] = start
+            # construction (SPEC 2.3, 6.3): the ant walks until it arrives, gives up after
+            # max_steps moves or meets a dead end it cannot roll back from (a deadlock). Written
+            # out here, not in a helper: a call per ant would cost reference counting of every
+            # array it takes, about as much as the ant's walk on the paper's maps
+            i = start
             p = 0
             L = 0.0
             pops = 0
             n_ab = 0
+            moves = 0
             success = False
             gave_up = False
-            moves = 0
-            i = start
+            u_next = floats[_F_U]
             while True:
                 if i == goal:
                     success = True
@@ -826,7 +1303,7 @@ def run_colony(
                 if moves >= max_steps:
                     gave_up = True
                     break
-                if fast:
+                if fast:  # roulette over the 8 directions of a cell at once, cached weights
                     ui = np.uint64(i)  # unsigned indices: no negative-index wrap-around code
                     chosen = goal_dir[ui]
                     if chosen >= 0:
@@ -856,256 +1333,156 @@ def run_colony(
                         pdir[up] = chosen
                         moves += 1
                         continue
-                    # dead end (SPEC 6.3)
-                    if (not rollback) or pops >= budget or p == 0:
-                        break  # deadlock
-                    dprev = pdir[p]
-                    prev = path[p - 1]
-                    ab_c[n_ab] = prev
-                    ab_d[n_ab] = dprev
-                    n_ab += 1
-                    L -= costs[dprev]
-                    p -= 1
-                    pops += 1
-                    i = prev
-                    continue
-                nc = 0
-                goal_d = -1
-                total = 0.0
-                base = i * 8
-                ui = np.uint64(i)
-                for k in range(deg[ui]):
-                    j = adj_j[ui, k]
-                    if visited[np.uint64(j + vpad)] == ant_id:
+                else:  # candidate by candidate: roulette or ACS, the turn heuristic
+                    nc, chosen = _candidates(i, p, goal, vpad, lazy, turn_h, acs, ant_id, alpha,
+                                             beta, q0, visited, w, tau, leta, nbr, deg, adj,
+                                             pdir, cand, cand_w, turn_eta, rng)
+                    if nc > 0:
+                        branch[p] = nc
+                        i = nbr[i, chosen]
+                        visited[i + vpad] = ant_id
+                        L += costs[chosen]
+                        p += 1
+                        path[p] = i
+                        pdir[p] = chosen
+                        moves += 1
                         continue
-                    d = adj[ui, k]
-                    if j == goal:
-                        goal_d = d
-                        break
-                    e = np.uint64(base + d)
-                    if lazy and w_stamp[e] != it:
-                        w_stamp[e] = it
-                        w[e] = np.exp(alpha * np.log(tau[e]) + beta * leta[e]) * legal[e]
-                    we = w[e]
-                    if turn_h:
-                        # direction-dependent heuristic: by target cell and turn class
-                        k_turn = 0
-                        if p > 0:
-                            diff = abs(d - pdir[p])
-                            k_turn = min(diff, 8 - diff)
-                        # w[e] is tau^alpha here: this variant's edge table eta is all ones
-                        we = w[e] * turn_eta[j * 5 + k_turn]
-                    cand[nc] = d
-                    cand_w[nc] = we
-                    total += we
-                    nc += 1
-                if goal_d >= 0:
-                    chosen = goal_d
-                    nc = 2  # not a dead end; the exact count does not matter at the goal
-                elif nc == 0:
-                    # dead end (SPEC 6.3)
-                    if (not rollback) or pops >= budget or p == 0:
-                        break  # deadlock
-                    dprev = pdir[p]
-                    prev = path[p - 1]
-                    ab_c[n_ab] = prev
-                    ab_d[n_ab] = dprev
-                    n_ab += 1
-                    L -= costs[dprev]
-                    p -= 1
-                    pops += 1
-                    i = prev
-                    continue
-                else:
-                    chosen = cand[nc - 1]
-                    if acs and rng.random() <= q0:
-                        bw = -1.0
-                        nt = 0
-                        for q in range(nc):
-                            if cand_w[q] > bw:
-                                bw = cand_w[q]
-                                nt = 1
-                            elif cand_w[q] == bw:
-                                nt += 1
-                        pick = int(rng.random() * nt) if nt > 1 else 0
-                        for q in range(nc):
-                            if cand_w[q] == bw:
-                                if pick == 0:
-                                    chosen = cand[q]
-                                    break
-                                pick -= 1
-                    elif total > 0.0:
-                        r = rng.random() * total
-                        acc = 0.0
-                        for q in range(nc):
-                            acc += cand_w[q]
-                            if r < acc:
-                                chosen = cand[q]
-                                break
-                    else:
-                        chosen = cand[int(rng.random() * nc)]
-                branch[p] = nc
-                i = nbr[i, chosen]
-                visited[i + vpad] = ant_id
-                L += costs[chosen]
-                p += 1
-                path[p] = i
-                pdir[p] = chosen
-                moves += 1
-
-            ant_steps += moves
+                # dead end (SPEC 6.3): step back, abandoning the edge, or deadlock
+                if (not rollback) or pops >= budget or p == 0:
+                    break
+                dprev = pdir[p]
+                prev = path[p - 1]
+                ab_c[n_ab] = prev
+                ab_d[n_ab] = dprev
+                n_ab += 1
+                L -= costs[dprev]
+                p -= 1
+                pops += 1
+                i = prev
+            floats[_F_U] = u_next
+            ints[_S_STEPS] += moves
             if gave_up:
-                continue
-            if not success:
-                # deadlock (SPEC 6.3): zero the dead-end branch ("set to zero")
-                if deadlock == 1:
-                    touched_any = True
-                    for q in range(n_ab):
-                        _flag_edge(zero_flag, nbr, ab_c[q], ab_d[q], directed)
-                    last_branch = 0
-                    for q in range(p - 1, -1, -1):
-                        if branch[q] >= 2:
-                            last_branch = q
-                            break
-                    for q in range(last_branch + 1, p + 1):
-                        _flag_edge(zero_flag, nbr, path[q - 1], pdir[q], directed)
-                elif deadlock == 2:
-                    touched_any = True
-                    if n_ab > 0:
-                        _flag_edge(zero_flag, nbr, ab_c[n_ab - 1], ab_d[n_ab - 1], directed)
-                    elif p > 0:
-                        _flag_edge(zero_flag, nbr, path[p - 1], pdir[p], directed)
-                continue
-
-            n = p + 1
-            changed = False
-            if shortcut_ants:
-                n2 = _shortcut_corners(path, pdir, n, nbr, pos, scratch, scratch_dir)
-                if n2 != n:
-                    n = n2
-                    L = 0.0
-                    for q in range(1, n):
-                        L += costs[pdir[q]]
-            if elbow and n >= 3 and rng.random() < p_mut:
-                # running maxima including this ant, so that F is defined for it
-                fw[0], fw[1], fw[2] = wL, wB, wE
-                worst[0] = max(L_wst, L)
-                worst[1] = max(B_wst, _turns(pdir, n))
-                worst[2] = max(E_wst, _near_count(path, n, near_free))
-                mstamp += 1
-                _elbow_mutation(path, n, nbr, width, costs, rng, mark, mstamp, near_free, fw, worst)
-                mstamp += 1
-                changed = True
-            if changed:
-                _fill_dirs(path, n, width, pdir)
-                L = 0.0
-                for q in range(1, n):
-                    L += costs[pdir[q]]
-            arrived += 1
-            sum_len += L
-            # concave obstacle escaped without deadlock: gradual reduction of abandoned edges
-            if n_ab > 0 and psi < 1.0:
-                touched_any = True
-                for q in range(n_ab):
-                    psi_mul[ab_c[q] * 8 + ab_d[q]] *= psi
-                    if not directed:
-                        psi_mul[nbr[ab_c[q], ab_d[q]] * 8 + ((ab_d[q] + 4) & 7)] *= psi
-            if dep_ants == 0:
-                if dep_fit:
-                    B = _turns(pdir, n)
-                    E = _near_count(path, n, near_free)
-                    L_wst = max(L_wst, L)
-                    B_wst = max(B_wst, B)
-                    E_wst = max(E_wst, E)
-                    amount = Q * _fitness(L, B, E, wL, wB, wE, L_wst, B_wst, E_wst)
-                else:
-                    amount = Q / L
-                _deposit(delta, nbr, path, pdir, n, amount, directed)
-            if L < ib_len - 1e-12:
-                ib_len = L
-                ib_n = n
-                for q in range(n):
-                    ib_path[q] = path[q]
-                    ib_dir[q] = pdir[q]
-
-        # ---------------------------------------------------------------- iteration bookkeeping
-        if ib_n > 0 and local_search:
-            ib_n = smooth(ib_path, ib_n, nbr, width, costs, eight, pos)
-            _fill_dirs(ib_path, ib_n, width, ib_dir)
-            ib_len = 0.0
-            for q in range(1, ib_n):
-                ib_len += costs[ib_dir[q]]
-        improved = False
-        if ib_n > 0 and ib_len < best_len - 1e-9:
-            best_len = ib_len
-            best_n = ib_n
-            for q in range(ib_n):
-                best_path[q] = ib_path[q]
-                best_dir[q] = ib_dir[q]
-            improved = True
-        if improved:
-            stagnation = 0
-        else:
-            stagnation += 1
-        if dep_ants == 1 and ib_n > 0:
-            _deposit(delta, nbr, ib_path, ib_dir, ib_n, Q / ib_len, directed)
-        elif dep_ants == 2 and best_n > 0:
-            _deposit(delta, nbr, best_path, best_dir, best_n, Q / best_len, directed)
-        if elitist > 0 and best_n > 0:
-            _deposit(delta, nbr, best_path, best_dir, best_n, elitist * Q / best_len, directed)
-
-        # ---------------------------------------------------------------- pheromone update
-        # Eq. 3: tau <- zeta * tau + delta; then gradual reduction, deadlock zeroing, floor
-        tmax = np.inf
-        tmin = floor
-        if mmas and best_n > 0:
-            tmax = Q / (max(1.0 - zeta, 1e-3) * best_len)
-            tmin = max(tmax / mmas_ratio, floor)
-        if touched_any:  # gradual reduction (psi) and deadlock zeroing, branch-free
-            for e in range(n_edges):
-                t = (zeta * tau[e] + delta[e]) * psi_mul[e]
-                t = floor if zero_flag[e] else t
-                tau[e] = max(min(t, tmax), tmin)
-            psi_mul[:] = 1.0
-            zero_flag[:] = False
-        else:
-            for e in range(n_edges):
-                tau[e] = max(min(zeta * tau[e] + delta[e], tmax), tmin)
-        delta[:] = 0.0
-        if normalize:
-            tm = 0.0
-            for e in range(n_edges):
-                if legal[e] > 0 and tau[e] > tm:
-                    tm = tau[e]
-            for e in range(n_edges):
-                tau[e] = max(tau[e] / tm, floor)
-            for q in range(1, best_n):
-                d = best_dir[q]
-                tau[best_path[q - 1] * 8 + d] = 1.0
-                if not directed:
-                    tau[best_path[q] * 8 + ((d + 4) & 7)] = 1.0
-
-        if out_of_time and ran == 0:
-            break  # the limit fell between iterations: nothing of this one to record
-        hist[0, it] = ib_len if ib_n > 0 else np.nan
-        hist[1, it] = best_len if best_n > 0 else np.nan
-        hist[2, it] = sum_len / arrived if arrived > 0 else np.nan
-        hist[3, it] = arrived / ran if ran > 0 else 0.0
-        iters_done = it + 1
-        if out_of_time:
+                ints[_S_GAVE_UP] += 1
+            elif not success:
+                ints[_S_DEADLOCK] += 1
+                if op.deadlock != 0:
+                    _on_deadlock(op, p, n_ab, path, pdir, ab_c, ab_d, branch, nbr, sparse, key,
+                                 used, ints, zero)
+            else:
+                _on_arrival(op, p, L, n_ab, path, pdir, nbr, costs, width, near_free, pos,
+                            scratch, scratch_dir, mark, fw, worst, ints, floats, ab_c, ab_d,
+                            ib_path, ib_dir, sparse, key, used, acc, mul, rng)
+        if sparse and ints[_S_USED] + end_need > room:
+            return CHUNK_GROW
+        # retention of this iteration (the stagnation count as it was when it began)
+        zeta = sc.zeta_stag[min(ints[_S_STAG], T)] if op.stagnation_trigger else sc.zeta[it]
+        _end_iteration(op, it, zeta, ints, floats, nbr, costs, width, eight, pos, tau, ib_path,
+                       ib_dir, best_path, best_dir, hist, sparse, key, used, acc, mul, zero)
+        if stop:
             break
-        if time_limit > 0:
-            with nb.objmode(now="float64"):
-                now = _now()
-            if now - t_start > time_limit:
+    ints[_S_STOPPED] = 1
+    return CHUNK_FINISHED
+
+
+class ColonyRun(NamedTuple):
+    """What :func:`run_colony` returns."""
+
+    best_path: np.ndarray  #: flat cells of the best path (empty if no ant arrived)
+    best_len: float  #: its length (inf if no ant arrived)
+    hist: np.ndarray  #: (4, iterations run): iteration-best, best-so-far, mean, arrival rate
+    ant_steps: int  #: ant moves in total
+    gave_up: int  #: ants that made ``max_steps`` moves without arriving
+    deadlocked: int  #: ants that ended in a dead end
+
+
+def colony_result(st: ColonyState) -> ColonyRun:
+    """The result of a run from its state."""
+    ints = st.ints
+    n = int(ints[_S_BEST_N])
+    return ColonyRun(
+        st.best_path[:n].copy(), float(st.floats[_F_BEST_LEN]),
+        st.hist[:, : int(ints[_S_DONE])].copy(), int(ints[_S_STEPS]),
+        int(ints[_S_GAVE_UP]), int(ints[_S_DEADLOCK]),
+    )
+
+
+#: A progress report: (iterations done, iterations in all, best length so far or inf).
+Progress = Callable[[int, int, float], None]
+
+CHUNK_SECONDS = 0.1  # aim of one chunk's duration: the latency of Ctrl-C and of the time limit
+FIRST_CHUNK_MOVES = 1_000_000
+
+
+def run_colony(
+    problem: ColonyProblem,
+    schedules: Schedules,
+    opts: ColonyOptions,
+    rng: np.random.Generator,
+    *,
+    time_limit: float | None = None,
+    t0: float | None = None,
+    progress: Progress | None = None,
+) -> ColonyRun:
+    """Run a colony; see the module docstring.
+
+    ``time_limit`` (seconds, counted from ``t0``, default now) is checked between chunks of
+    about ``CHUNK_SECONDS``; the first iteration always runs whole. ``progress`` is called
+    after every chunk. A ``KeyboardInterrupt`` (Ctrl-C) is raised between chunks.
+    """
+    t0 = time.perf_counter() if t0 is None else t0
+    with _sigint_between_chunks() as interrupted:
+        st = colony_setup(problem, opts, rng)
+        need = touched_needs(st, opts)
+        tb = new_touched(_pow2(4 * need) if st.ints[_S_SPARSE] else 2)
+        target = CHUNK_SECONDS if time_limit is None else min(CHUNK_SECONDS, time_limit / 20)
+        moves = FIRST_CHUNK_MOVES
+        stop = False
+        while True:
+            if interrupted():
+                raise KeyboardInterrupt
+            t_chunk = time.perf_counter()
+            steps = int(st.ints[_S_STEPS])
+            code = colony_chunk(problem, schedules, opts, st, tb, rng, moves, stop)
+            if code == CHUNK_GROW:
+                tb = grow_touched(tb, st.ints, _pow2(4 * (int(st.ints[_S_USED]) + need)))
+                continue
+            if code == CHUNK_FINISHED:
                 break
-            per_ant_clock = now - t_last > 1e-3
-            t_last = now
+            now = time.perf_counter()
+            spent = int(st.ints[_S_STEPS]) - steps
+            if now > t_chunk and spent > 0:  # aim the next chunk at the target duration
+                moves = max(1000, min(8 * moves, int(spent * target / (now - t_chunk))))
+            if progress is not None:
+                progress(int(st.ints[_S_DONE]), opts.iterations, float(st.floats[_F_BEST_LEN]))
+            stop = time_limit is not None and st.ints[_S_DONE] >= 1 and now - t0 > time_limit
+    return colony_result(st)
 
-    return best_path[:best_n].copy(), best_len, hist[:, :iters_done].copy(), ant_steps
+
+@contextlib.contextmanager
+def _sigint_between_chunks() -> Iterator[Callable[[], bool]]:
+    """Hold Ctrl-C back while compiled code runs and raise it between chunks.
+
+    A ``KeyboardInterrupt`` raised while numba converts the arguments of a compiled call (it
+    runs Python code for the random generator) crashes the process; so in the main thread,
+    with Python's default SIGINT handler, the signal only sets a flag that the chunk loop
+    reads. Elsewhere (worker threads, custom handlers) nothing changes."""
+    hit = [False]
+
+    def handler(signum: int, frame: object) -> None:
+        hit[0] = True
+
+    old = None
+    if (threading.current_thread() is threading.main_thread()
+            and signal.getsignal(signal.SIGINT) is signal.default_int_handler):
+        old = signal.signal(signal.SIGINT, handler)
+    try:
+        yield lambda: hit[0]
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGINT, old)
+    if hit[0]:  # a Ctrl-C during the last chunk of a run that then finished
+        raise KeyboardInterrupt
 
 
-def _now() -> float:
-    import time
-
-    return time.perf_counter()
+def _pow2(n: int) -> int:
+    return 1 << max(1, int(n - 1).bit_length())

@@ -76,11 +76,10 @@ class IACA(Colony):
 
     def options(self, grid):
         p = self.params
-        ints = {
-            "transition": 1,
-            "deposit_qty": int(p.deposit == "fitness"),
-            "elbow": int(p.p_mutation > 0),
-            "normalize": int(p.normalize),
+        return {
+            "acs": True,
+            "deposit_fitness": p.deposit == "fitness",
+            "elbow": p.p_mutation > 0,
+            "normalize": p.normalize,
+            "p_mutation": p.p_mutation, "w_L": p.w_L, "w_B": p.w_B, "w_E": p.w_E,
         }
-        floats = {"p_mutation": p.p_mutation, "w_L": p.w_L, "w_B": p.w_B, "w_E": p.w_E}
-        return ints, floats

@@ -53,6 +53,8 @@ class IACAGrid(Colony):
 
     def options(self, grid):
         p = self.params
-        ints = {"rollback": 1, "deadlock": 0, "mmas": 1, "deposit_ants": 2, "turn_heuristic": 1}
-        floats = {"Q2": p.Q2, "phi1": p.phi1, "phi2": p.phi2, "mmas_ratio": p.mmas_ratio}
-        return ints, floats
+        return {
+            "rollback": True, "deadlock": 0, "mmas": True, "deposit_ants": 2,
+            "turn_heuristic": True, "Q2": p.Q2, "phi1": p.phi1, "phi2": p.phi2,
+            "mmas_ratio": p.mmas_ratio,
+        }

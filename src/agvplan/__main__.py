@@ -1,0 +1,6 @@
+"""``python -m agvplan``: the ``agvplan`` command line."""
+
+from agvplan.cli import main
+
+if __name__ == "__main__":
+    main()
