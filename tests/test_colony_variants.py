@@ -68,3 +68,15 @@ def test_numpy_scalars_are_numbers() -> None:
     a = agvplan.plan(grid, (0, 1), (18, 19), "taca", ants=np.int64(10), iterations=np.int32(5))
     b = agvplan.plan(grid, (0, 1), (18, 19), "taca", ants=10, iterations=5)
     assert a.path == b.path and a.params == b.params
+
+
+@pytest.mark.parametrize("map_name", sorted(agvplan.builtin_maps()))
+def test_the_default_planner_finds_the_optimum_on_every_builtin_map(map_name: str) -> None:
+    """The default of ``agvplan.plan`` (and of ``agvplan plan``) is iaca-adpa+: gap 0 against
+    A* from the paper's start to its goal, seed 0."""
+    grid = agvplan.builtin_map(map_name)
+    start, goal = grid.from_paper(1, 19), grid.from_paper(19, 1)
+    _, optimum = astar(grid, start, goal)
+    result = agvplan.plan(grid, start, goal)
+    assert result.algorithm == "iaca-adpa+"
+    assert result.length == pytest.approx(optimum, abs=1e-9)

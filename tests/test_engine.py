@@ -233,3 +233,24 @@ def test_pheromone_below_the_normal_float_range_is_refused(name):
     grid = agvplan.builtin_map("classic")
     with pytest.raises(InputError, match=rf"'{name}'.*at least 1e-300"):
         agvplan.plan(grid, (0, 1), (18, 19), "iaca-adpa", **{name: 1e-310})
+
+
+def test_a_run_where_no_ant_arrives_says_why(capsys, tmp_path):
+    """Timeout with no arrival: the result and the command line say why and what to try."""
+    from agvplan.cli import main
+
+    grid = GridMap(np.zeros((40, 40), dtype=bool), "free40")
+    r = agvplan.plan(grid, (0, 0), (39, 39), "iaca-adpa", ants=4, iterations=3,
+                     max_ant_steps=5)
+    assert r.status.value == "timeout" and r.path == []
+    reason = r.extra["timeout_reason"]
+    assert "no ant reached the goal in 3 iterations (12 ants" in reason
+    assert "12 gave up after max_ant_steps = 5 moves" in reason and "astar" in reason
+    map_path = tmp_path / "free40.npy"
+    np.save(map_path, grid.blocked)
+    with pytest.raises(SystemExit) as exc:
+        main(["plan", str(map_path), "--start", "0,0", "--goal", "39,39", "--algo",
+              "iaca-adpa", "--ants", "4", "--iterations", "3", "--set", "max_ant_steps=5"])
+    assert exc.value.code == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("agvplan: no ant reached the goal"), err

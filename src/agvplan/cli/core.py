@@ -384,8 +384,8 @@ def plan_command(
             typer.echo(note)
     if result.status is Status.TIMEOUT and "timeout_reason" in result.extra:
         typer.echo(
-            f"agvplan: {result.extra['timeout_reason']} (--set time_limit=..., "
-            "--set max_ant_steps=..., --algo iaca-adpa+ or --algo astar)",
+            f"agvplan: {result.extra['timeout_reason']} (set parameters with --set NAME=VALUE, "
+            "the planner with --algo)",
             err=True,
         )
     if result.status is not Status.SOLVED:

@@ -180,20 +180,21 @@ def no_arrival_reason(run: engine.ColonyRun, opts: engine.ColonyOptions, grid: G
     """Why no ant of a run reached the goal, in one sentence with what to try instead."""
     iters = run.hist.shape[1]
     ants = run.gave_up + run.deadlocked
-    stopped = time_limit is not None and iters < opts.iterations
-    where = f"in {iters} iteration{'s' if iters != 1 else ''} ({ants} ants, {runtime_s:.1f} s)"
-    if stopped:
-        why = f"the time limit of {time_limit:g} s ran out"
-    elif run.gave_up == ants:
-        why = (f"every ant gave up after max_ant_steps = {opts.max_steps} moves (far from the "
-               f"goal the 1/distance heuristic hardly steers on a {grid.width}x{grid.height} map)")
-    elif run.deadlocked == ants:
-        why = "every ant ended in a dead end (rollback budget spent)"
-    else:
-        why = (f"{run.gave_up} ants gave up after max_ant_steps = {opts.max_steps} moves and "
-               f"{run.deadlocked} ended in a dead end")
-    return (f"no ant reached the goal {where}: {why}; try a larger time_limit, max_ant_steps "
-            "or iterations, the iaca-adpa+ colony, or the exact astar")
+    where = (f"in {iters} iteration{'s' if iters != 1 else ''} ({ants} ants, "
+             f"{runtime_s:.1f} s)")
+    if time_limit is not None and iters < opts.iterations:
+        return (f"no ant reached the goal {where}: the time limit of {time_limit:g} s ran out; "
+                "try a larger time_limit, or the exact astar")
+    parts = []
+    if run.deadlocked:
+        why = f"rollback budget {opts.budget} spent" if opts.rollback else "no rollback"
+        parts.append(f"{run.deadlocked} ended in a dead end of their own path ({why})")
+    if run.gave_up:
+        parts.append(f"{run.gave_up} gave up after max_ant_steps = {opts.max_steps} moves")
+    return (f"no ant reached the goal {where}: {' and '.join(parts)}; far from the goal the "
+            f"1/distance heuristic hardly steers on a {grid.width}x{grid.height} map, so the "
+            "ants wander; more iterations, a larger rollback_budget or max_ant_steps may help, "
+            "the exact astar solves it")
 
 
 class Colony(Planner):

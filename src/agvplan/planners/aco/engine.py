@@ -30,7 +30,7 @@ import signal
 import threading
 import time
 from collections.abc import Callable, Iterator
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numba as nb
 import numpy as np
@@ -40,6 +40,11 @@ __all__ = [
     "colony_chunk", "colony_result", "colony_setup", "exp_into", "log_into",
     "log_table", "options", "path_stats", "run_colony", "smooth",
 ]
+
+
+# For helpers called per ant or per edge that take arrays and allocate nothing: compiled
+# without numba's reference counting, which otherwise counts every array argument per call.
+_NO_NRT: dict[str, Any] = {"_nrt": False}
 
 
 class ColonyOptions(NamedTuple):
@@ -345,7 +350,7 @@ def path_stats(path, n, width, costs):  # pragma: no cover - compiled
     return length, turns
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, **_NO_NRT)
 def _near_count(path, n, near_free):  # pragma: no cover - compiled
     """E_k of the IACA fitness: path cells with no obstacle among their 8 neighbours."""
     e = 0
@@ -536,7 +541,7 @@ def smooth(path, n, nbr, width, costs, eight, pos):  # pragma: no cover - compil
     return n
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, **_NO_NRT)
 def _fitness(L, B, E, wL, wB, wE, L_wst, B_wst, E_wst):  # pragma: no cover - compiled
     """IACA path fitness F_k (SPEC 5.4): 1 for the best conceivable path, 0 for the worst."""
     s = 0.0
@@ -627,14 +632,14 @@ def _elbow_mutation(
 
 
 # ---------------------------------------------------------------------------------- pheromone
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, **_NO_NRT)
 def _fill_dirs(path, n, width, pdir):  # pragma: no cover - compiled
     """``pdir[k]`` = direction of the move ``path[k-1] -> path[k]`` (k >= 1)."""
     for k in range(1, n):
         pdir[k] = _dir_between(path[k - 1], path[k], width)
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, **_NO_NRT)
 def _turns(pdir, n):  # pragma: no cover - compiled
     t = 0
     for k in range(2, n):
@@ -867,7 +872,7 @@ def _slot(key, used, ints, e):
 # An iteration's deposits, psi reductions and deadlock zeroings go to "accumulators": the
 # dense per-edge arrays (index = edge) or the Touched table (index = _slot of the edge), chosen
 # by ``sparse``; ``key``, ``used`` and ``ints`` are the table's (unused when dense).
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, **_NO_NRT)
 def _deposit(path, pdir, n, amount, directed, sparse, key, used, ints, acc):  # pragma: no cover
     """Add ``amount`` to every edge of ``path[:n]`` (and the reverse edges unless directed)."""
     if sparse:
@@ -890,7 +895,7 @@ def _edge_pair(nbr, c, d):
     return c * 8 + d, nbr[c, d] * 8 + ((d + 4) & 7)
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, **_NO_NRT)
 def _flag_edge(nbr, c, d, directed, sparse, key, used, ints, zero):  # pragma: no cover
     """Deadlock zeroing of edge (c, d) (and its reverse unless directed)."""
     e, r = _edge_pair(nbr, c, d)
@@ -899,7 +904,7 @@ def _flag_edge(nbr, c, d, directed, sparse, key, used, ints, zero):  # pragma: n
         zero[_slot(key, used, ints, r) if sparse else r] = True
 
 
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, **_NO_NRT)
 def _reduce_edge(nbr, c, d, psi, directed, sparse, key, used, ints, mul):  # pragma: no cover
     """Gradual reduction (factor psi) of the abandoned edge (c, d) and its reverse."""
     e, r = _edge_pair(nbr, c, d)
@@ -984,7 +989,7 @@ def _pick(cand, cand_w, nc, total, acs, q0, rng):
 
 
 # ---------------------------------------------------------------------------------- one ant's end
-@nb.njit(cache=True, _nrt=False)
+@nb.njit(cache=True, **_NO_NRT)
 def _on_deadlock(
     op, p, n_ab, path, pdir, ab_c, ab_d, branch, nbr, sparse, key, used, ints, zero,
 ):  # pragma: no cover - compiled
