@@ -380,17 +380,17 @@ def _remove_loops(path, n, pos):  # pragma: no cover - compiled
     return out
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, **_NO_NRT)
 def _shortcut_corners(path, pdir, n, nbr, pos, scratch, scratch_dir):  # pragma: no cover
     """Greedy corner shortcuts on the ant's own path: from each node jump to the farthest later
     node that is a legal king move away. Strictly shortens any detour. ``pdir`` (the move into
     each node) is kept up to date; returns the new node count. ``pos`` must be all -1 on entry
     and is left so; ``scratch``/``scratch_dir`` are work buffers of at least ``n``."""
-    buf = scratch[:n]  # views of preallocated memory: no allocation per ant
-    bdir = scratch_dir[:n]
-    buf[:] = path[:n]
-    bdir[:] = pdir[:n]
+    buf = scratch  # preallocated memory: no allocation per ant
+    bdir = scratch_dir
     for k in range(n):
+        buf[k] = path[k]
+        bdir[k] = pdir[k]
         pos[buf[k]] = k
     out = 0
     k = 0
@@ -557,18 +557,18 @@ def _fitness(L, B, E, wL, wB, wE, L_wst, B_wst, E_wst):  # pragma: no cover - co
     return (np.exp(-s) - low) / (1.0 - low)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, **_NO_NRT)
 def _elbow_mutation(
-    path, n, nbr, width, costs, rng, mark, stamp, near_free, fw, worst
+    path, n, nbr, width, costs, rng, mark, stamp, near_free, fw, worst, idx, new
 ):  # pragma: no cover
     """IACA elbow mutation (SPEC 5.6) of ``path[:n]`` in place; returns the new node count.
 
     Picks a random triple of consecutive inflection points (P1, P2, P3) and moves P2 to
     P1 + P3 - P2; accepted when the rebuilt path is legal and simple and its fitness F
     (weights ``fw`` = (w_L, w_B, w_E), running maxima ``worst``) improves. The length is
-    unchanged by construction, so turns and obstacle proximity decide."""
+    unchanged by construction, so turns and obstacle proximity decide. ``idx``, ``new``: int64
+    work arrays of at least ``n``."""
     # inflection point indices (start and goal count)
-    idx = np.empty(n, np.int64)
     m = 0
     idx[m] = 0
     m += 1
@@ -587,7 +587,6 @@ def _elbow_mutation(
     n12 = i2 - i1
     n23 = i3 - i2
     # new corner path: from P1 go n23 steps along d23, then n12 steps along d12
-    new = np.empty(n, np.int64)
     stamp += 1
     for k in range(i1 + 1):
         new[k] = path[k]
@@ -914,7 +913,7 @@ def _reduce_edge(nbr, c, d, psi, directed, sparse, key, used, ints, mul):  # pra
 
 
 # ---------------------------------------------------------------------------------- construction
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, **_NO_NRT)
 def _candidates(
     i, p, goal, vpad, lazy, turn_h, acs, ant_id, alpha, beta, q0, visited, w, tau, leta, nbr,
     deg, adj, pdir, cand, cand_w, turn_eta, rng,
@@ -1015,7 +1014,7 @@ def _on_deadlock(
             _flag_edge(nbr, path[p - 1], pdir[p], directed, sparse, key, used, ints, zero)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, **_NO_NRT)
 def _on_arrival(
     op, p, L, n_ab, path, pdir, nbr, costs, width, near_free, pos, scratch, scratch_dir, mark,
     fw, worst, ints, floats, ab_c, ab_d, ib_path, ib_dir, sparse, key, used, acc, mul, rng,
@@ -1040,7 +1039,7 @@ def _on_arrival(
         worst[2] = max(floats[_F_E_WST], _near_count(path, n, near_free))
         ints[_S_MSTAMP] += 1
         _elbow_mutation(path, n, nbr, width, costs, rng, mark, ints[_S_MSTAMP], near_free, fw,
-                        worst)
+                        worst, scratch, scratch_dir)
         ints[_S_MSTAMP] += 1
         changed = True
     if changed:
