@@ -275,8 +275,8 @@ def terminal_command(
     agvs: Annotated[str, typer.Option("--agvs", help="N AGVs (--lifelong: N1,N2,...)")] = "6",
     tasks: Annotated[int, typer.Option("--tasks", help="T container moves")] = 12,
     out: Annotated[Path, typer.Option("--out", help="output folder")] = Path("terminal"),
-    method: Annotated[str, typer.Option(help=_METHODS)] = "itw",
-    planner: Annotated[str, typer.Option(help="spatial planner of ITW")] = "iaca-adpa",
+    method: Annotated[str, typer.Option(help=_METHODS)] = "auto",
+    planner: Annotated[str, typer.Option(help="spatial planner of itw")] = "iaca-adpa+",
     set_: Annotated[
         list[str] | None, typer.Option("--set", help="planner parameter NAME=VALUE (repeat)")
     ] = None,

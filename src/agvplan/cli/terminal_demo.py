@@ -79,7 +79,7 @@ def run_terminal_demo(
     tasks: int = 8,
     delay_prob: float = 0.05,
     seed: int = 0,
-    planner: str = "iaca-adpa",
+    planner: str = "iaca-adpa+",
     planner_params: dict[str, Any] | None = None,
     gif: bool = True,
     local: str = "window",
