@@ -4,6 +4,7 @@
 * :func:`conflict` is the vertex / swap / diagonal-crossing test of SPEC 7.2.
 * :func:`arrival_exists` is a space-time breadth-first search with full knowledge of the obstacles'
   motion: is there a collision-free way (moves or waits) from start to goal within T steps?
+  :func:`earliest_arrival` gives the fewest steps of such a way.
 """
 
 from __future__ import annotations
@@ -80,26 +81,32 @@ def conflict(a0, a1, o0, o1) -> bool:
 def arrival_exists(blocked, start, goal, tracks: list[list], T: int, eight=True,
                    corner_cutting=False) -> bool:
     """Space-time BFS (layers t = 0..T) with full knowledge of the obstacle tracks."""
+    return earliest_arrival(blocked, start, goal, tracks, T, eight, corner_cutting) is not None
+
+
+def earliest_arrival(blocked, start, goal, tracks: list[list], T: int, eight=True,
+                     corner_cutting=False) -> int | None:
+    """The fewest steps of a collision-free arrival within T steps (same space-time search as
+    :func:`arrival_exists`, stopping at the first layer that holds the goal); None if none."""
     start, goal = tuple(start), tuple(goal)
     if any(tr[0] == start for tr in tracks):
-        return False
+        return None
     layer = {start}
-    h, w = blocked.shape
-    for t in range(T):
+    for t in range(T + 1):
         if goal in layer:
-            return True
+            return t
+        if t == T:
+            return None
         nxt = set()
         for a in layer:
             for dx, dy in KING:
                 b = (a[0] + dx, a[1] + dy)
-                if b != a and not legal(blocked, a, b, eight, corner_cutting):
-                    continue
-                if b in nxt:
+                if b in nxt or (b != a and not legal(blocked, a, b, eight, corner_cutting)):
                     continue
                 if any(conflict(a, b, tr[t], tr[t + 1]) for tr in tracks):
                     continue
                 nxt.add(b)
         layer = nxt
         if not layer:
-            return False
-    return goal in layer
+            return None
+    return None  # pragma: no cover - the loop returns at t == T

@@ -27,12 +27,15 @@ import numpy as np
 
 from agvplan.dynamic.obstacles import step_blocked
 from agvplan.dynamic.simulate import DEFAULT_PLANNER, DEFAULT_PLANNER_PARAMS, global_plan
+from agvplan.dynamic.walkers import WALKER_BUILDERS, WALKER_KINDS
 from agvplan.errors import InputError
 from agvplan.grid import DIRECTIONS, GridMap
 
-__all__ = ["KINDS", "generate_scenarios", "obstacles_for"]
+__all__ = ["ALL_KINDS", "KINDS", "generate_scenarios", "obstacles_for"]
 
 KINDS = ("head-on", "side", "unreachable", "random")
+#: The SPEC 7.5 kinds and the turning walkers of :mod:`agvplan.dynamic.walkers` (issue 12).
+ALL_KINDS = KINDS + WALKER_KINDS
 
 Cell = tuple[int, int]
 
@@ -170,14 +173,15 @@ def _random(grid: GridMap, P: list[Cell], rng: np.random.Generator, radius: int)
     return obs or None
 
 
-_BUILDERS = {"head-on": _head_on, "side": _side, "unreachable": _unreachable, "random": _random}
+_BUILDERS = {"head-on": _head_on, "side": _side, "unreachable": _unreachable, "random": _random,
+             **WALKER_BUILDERS}
 
 
 def obstacles_for(kind: str, grid: GridMap, P: list[Cell], rng: np.random.Generator,
                   radius: int = 3) -> list[dict[str, Any]] | None:
     """Obstacle specs of one scenario of ``kind`` built on path ``P`` (``None`` if impossible)."""
     if kind not in _BUILDERS:
-        raise InputError(f"unknown scenario kind {kind!r}; known: {', '.join(KINDS)}")
+        raise InputError(f"unknown scenario kind {kind!r}; known: {', '.join(ALL_KINDS)}")
     return _BUILDERS[kind](grid, P, rng, radius)
 
 
@@ -222,7 +226,7 @@ def generate_scenarios(
         Fixed AGV start and goal (default: a random far-apart pair per scenario).
     """
     if kind not in _BUILDERS:
-        raise InputError(f"unknown scenario kind {kind!r}; known: {', '.join(KINDS)}")
+        raise InputError(f"unknown scenario kind {kind!r}; known: {', '.join(ALL_KINDS)}")
     if count < 0:
         raise InputError(f"count must be >= 0, got {count}")
     if start is not None:

@@ -10,7 +10,7 @@ Example::
     agv: {start: [0, 1], goal: [18, 19]}
     planner: {algorithm: iaca-adpa, seed: 0, params: {ants: 30, iterations: 30}, replan: planner}
     window: {radius: 3, horizon: 3, side_wait_limit: 6, cautious: true, defer_unknown: true,
-             pass_first: true}
+             pass_first: true, safety_field: true}
     pso: {particles: 30, iterations: 50}
     obstacles:
       - {id: forklift, start: [10, 3], velocity: [0, 1], appear: 2}
@@ -72,6 +72,8 @@ class WindowSpec(_Strict):
     cautious: bool = True
     defer_unknown: bool = True
     pass_first: bool = True
+    safety_field: bool = True
+    safety_memory: int | None = Field(None, ge=0, le=1000)
 
 
 class ObstacleSpec(_Strict):
@@ -157,7 +159,8 @@ class Scenario:
             planner_seed=s.planner.seed, replan=s.planner.replan, radius=s.window.radius,
             horizon=s.window.horizon, side_wait_limit=s.window.side_wait_limit, pso=s.pso,
             cautious=s.window.cautious, defer_unknown=s.window.defer_unknown,
-            pass_first=s.window.pass_first, max_steps=s.max_steps,
+            pass_first=s.window.pass_first, safety_field=s.window.safety_field,
+            safety_memory=s.window.safety_memory, max_steps=s.max_steps,
             seed=s.seed if seed is None else seed, record=record,
             scenario_info={"source": self.source},
         )

@@ -178,6 +178,8 @@ def simulate(
     cautious: bool = True,
     defer_unknown: bool = True,
     pass_first: bool = True,
+    safety_field: bool = True,
+    safety_memory: int | None = None,
     max_steps: int | None = None,
     seed: int = 0,
     record: bool = False,
@@ -196,7 +198,8 @@ def simulate(
         Global re-planning with the scenario's planner (default) or exact A* (SPEC 7.3 option).
     global_path : sequence of cells, optional
         Use this P instead of planning it.
-    radius, horizon, side_wait_limit, pso, cautious, defer_unknown, pass_first
+    radius, horizon, side_wait_limit, pso, cautious, defer_unknown, pass_first, safety_field, \
+    safety_memory
         Scroll-window settings, see :class:`~agvplan.dynamic.window.ScrollWindow`.
     max_steps : int, optional
         T_max (default ``4 |P|``, SPEC 7.1).
@@ -222,6 +225,7 @@ def simulate(
             "planner_seed": planner_seed, "replan": replan, "seed": seed, "radius": radius,
             "horizon": radius if horizon is None else horizon, "cautious": cautious,
             "defer_unknown": defer_unknown, "pass_first": pass_first,
+            "safety_field": safety_field, "safety_memory": safety_memory,
             **(scenario_info or {})}
     ids = [o.id for o in obstacles]
     if P is None:
@@ -238,6 +242,7 @@ def simulate(
     window = ScrollWindow(
         grid, goal, radius=radius, horizon=horizon, side_wait_limit=side_wait_limit, pso=pso,
         cautious=cautious, defer_unknown=defer_unknown, pass_first=pass_first,
+        safety_field=safety_field, safety_memory=safety_memory,
         replan=_replanner(grid, goal, algorithm, planner_params, replan, rng),
         rng=rng)
     agv = start
@@ -300,6 +305,8 @@ def simulate(
         "block_bypass": counts["block_bypass"],
         "global_replans": counts["global_replan"],
         "step_asides": counts["step_aside"],
+        "field_waits": counts["field_wait"],
+        "field_steps": counts["field_step"],
         "collisions": len(collision_log),
         "collision_log": collision_log,
         "decision_ms_median": med_ms(all_dt),

@@ -22,6 +22,7 @@ import numpy as np
 
 from agvplan.conflicts import move_conflict
 from agvplan.dynamic.obstacles import constant_velocity_track
+from agvplan.dynamic.safety import FieldObstacle, move_risk, reach
 from agvplan.grid import GridMap
 from agvplan.planners.pso import PSOParams, SwarmPlanner
 
@@ -39,7 +40,8 @@ __all__ = [
 Cell = tuple[int, int]
 
 #: Event kinds of the decision log (issue 4, item 6).
-EVENT_KINDS = ("wait", "side_wait", "local_replan", "block_bypass", "global_replan", "step_aside")
+EVENT_KINDS = ("wait", "side_wait", "local_replan", "block_bypass", "global_replan", "step_aside",
+               "field_wait", "field_step")
 
 
 def in_window(center: Cell, cell: Cell, radius: int) -> bool:
@@ -169,6 +171,14 @@ class ScrollWindow:
     pass_first : bool
         [R] When a conflicting obstacle is predicted to stop for good on the route, do not
         wait for it (escalate a side conflict) and try to pass its stop cell before it arrives.
+    safety_field : bool
+        [R] Keep a protective field around moving obstacles (issue 12; :mod:`.safety`): never
+        enter a cell a visible moving obstacle occupies or can reach in one step; when the
+        AGV's own cell is in such a field, take the move of least risk (usually a step away).
+        ``False`` is the paper's literal window (predicted conflicts only).
+    safety_memory : int or None
+        Steps an obstacle keeps its field after it was last seen moving (default R); one that
+        stood still longer counts as parked.
     replan : callable ``(cell, blocked) -> path or None``
         Global re-planner from ``cell`` to the goal on the map with ``blocked`` cells added.
     rng : numpy.random.Generator
@@ -186,6 +196,8 @@ class ScrollWindow:
         cautious: bool = True,
         defer_unknown: bool = True,
         pass_first: bool = True,
+        safety_field: bool = True,
+        safety_memory: int | None = None,
         replan: GlobalReplan | None = None,
         rng: np.random.Generator | None = None,
     ) -> None:
@@ -200,6 +212,9 @@ class ScrollWindow:
         self.cautious = cautious
         self.defer_unknown = defer_unknown
         self.pass_first = pass_first
+        self.safety_field = safety_field
+        self.safety_memory = int(safety_memory) if safety_memory is not None else self.radius
+        self._moved: dict[str, int] = {}  # obstacle id -> last step it was seen moving
         self.replan = replan
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self._last: dict[str, tuple[int, Cell]] = {}
@@ -221,6 +236,8 @@ class ScrollWindow:
             if prev is not None and prev[0] == t - 1:
                 v = (cell[0] - prev[1][0], cell[1] - prev[1][1])
                 known = True
+                if v != (0, 0):
+                    self._moved[oid] = t
             else:
                 v, known = (0, 0), False
             self._last[oid] = (t, cell)
@@ -343,11 +360,17 @@ class ScrollWindow:
                positions: dict[str, Cell | None]) -> Decision:
         """One step of SPEC 7.1: returns the next cell, the updated plan and the events.
 
-        ``route`` is the current plan with ``route[0] == agv``.
+        ``route`` is the current plan with ``route[0] == agv``. With ``safety_field`` the
+        chosen move then passes the protective field (:meth:`_guard`).
         """
         est = self.sense(t, agv, positions)
         if len(route) < 2:
             route = [agv, agv]
+        dec = self._chain(t, agv, route, est)
+        return self._guard(t, agv, dec, est) if self.safety_field else dec
+
+    def _chain(self, t: int, agv: Cell, route: list[Cell], est: Sequence[Estimate]) -> Decision:
+        """The decision chain of SPEC 7.3 on the sensed estimates."""
         hit = first_conflict(route, est, self.horizon, self.cautious)
         if hit is None:
             self._side_waits = 0
@@ -379,6 +402,57 @@ class ScrollWindow:
         self._side_waits = 0
         dec = self._head_on(t, agv, route, h, gc, est, info)
         return self._make_safe(t, agv, dec, est)
+
+    # ------------------------------------------------------------------ protective field
+    def field_obstacles(self, t: int, est: Sequence[Estimate]) -> list[FieldObstacle]:
+        """The sensed obstacles that keep a protective field at step ``t``: velocity unknown,
+        or seen moving within the last ``safety_memory`` steps (:mod:`.safety`)."""
+        out = []
+        for e in est:
+            last = self._moved.get(e.id)
+            if e.known and (last is None or t - last > self.safety_memory):
+                continue
+            likely = _at(e.track, 1) if e.known else None
+            out.append(FieldObstacle(e.cell, likely, tuple(reach(self.grid, e.cell))))
+        return out
+
+    def _guard(self, t: int, agv: Cell, dec: Decision, est: Sequence[Estimate]) -> Decision:
+        """Keep the chosen move out of the protective field (issue 12): a move (or a stay)
+        that a moving obstacle can meet next step is replaced by the move of least risk, ties
+        broken by the steps it stays clear of the predicted tracks, then the planned cell, then
+        a stay, then the distance to the plan's next cell."""
+        obs = self.field_obstacles(t, est)
+        if not obs or move_risk(agv, dec.next_cell, obs) == 0.0:
+            return dec
+        plan = list(dec.route) if dec.next_cell == agv else [agv] + list(dec.route)
+        target = next((c for c in plan if c != agv), self.goal)
+        surv = self._survival(agv, est)
+        cand = [agv] + [(x, y) for x, y, _ in self.grid.neighbors(*agv)]
+
+        def key(c: Cell) -> tuple:
+            risk = move_risk(agv, c, obs) + (0.0 if c in surv else 1.0)
+            d = max(abs(c[0] - target[0]), abs(c[1] - target[1]))
+            return (round(risk, 9), -surv.get(c, -1), c != dec.next_cell, c != agv, d, c)
+
+        best = min(cand, key=key)
+        if best == dec.next_cell:
+            return dec
+        detail = {"instead_of": dec.label, "planned": list(dec.next_cell),
+                  "risk_planned": round(move_risk(agv, dec.next_cell, obs), 4),
+                  "risk": round(move_risk(agv, best, obs), 4)}
+        if best == agv:
+            kind, route = "field_wait", plan
+        else:
+            kind, detail["to"] = "field_step", list(best)
+            rest = plan[1:]
+            if rest and rest[0] == best:
+                route = rest
+            elif rest and self.grid.move_legal(best, rest[0]):
+                route = [best] + rest
+            else:
+                route = [best] + plan
+        return Decision(best, route, kind, dec.events + [{"t": t, "kind": kind, "detail": detail}],
+                        used_pso=dec.used_pso, replanned=dec.replanned)
 
     @staticmethod
     def _parks_on(e: Estimate, route: Sequence[Cell]) -> Cell | None:

@@ -528,7 +528,8 @@ def _execute_window(
 
     windows = []
     for i in range(n):
-        w = ScrollWindow(grid, leg_goal(i), radius=radius, rng=rng,
+        # the fleet's own safety commit keeps AGVs apart; no protective field around them
+        w = ScrollWindow(grid, leg_goal(i), radius=radius, rng=rng, safety_field=False,
                          replan=_make_replanner(grid, lambda i=i: leg_goal(i), replan, rng))
         windows.append(w)
     # before t = 0 every AGV stood at its start: prime the windows (velocity 0 is known)

@@ -43,6 +43,8 @@ _EVENT_STYLE = {
     "block_bypass": ("X", "#CC79A7", "block-and-bypass"),
     "global_replan": ("*", "#0072B2", "global re-plan"),
     "step_aside": ("v", "#000000", "step aside"),
+    "field_wait": ("o", "#56B4E9", "protective-field wait"),
+    "field_step": ("^", "#D55E00", "protective-field step away"),
 }
 
 

@@ -1,0 +1,78 @@
+"""The protective field around moving obstacles (issue 12, point 9).
+
+A real AGV keeps a protective field: it does not enter a cell that a visible moving obstacle
+occupies or can reach in one step. Under the obstacles' move model (SPEC 7.1 and the scenario
+rules: one king step per step or a stop, never into a static obstacle, never across a blocked
+corner) the cells one obstacle can reach next are its cell and its free king neighbours
+(:func:`reach`). A move of the AGV into a cell outside every field is collision-free whatever
+the obstacles do next: a vertex conflict needs the obstacle to reach the cell, a swap needs the
+cell to be the obstacle's, and a diagonal crossing needs the cell to be a king neighbour of the
+obstacle. The AGV's own cell may itself be in a field (an obstacle next to it can step onto it):
+then staying is not safe either, and the AGV takes the move of least risk (:func:`move_risk`,
+the expected number of collisions when each obstacle keeps its estimated velocity with
+probability :data:`KEEP` and otherwise takes any of its possible moves at random), which is
+usually a step away.
+
+An obstacle counts as *moving* while its velocity is not yet known (first sighting) and for
+``memory`` steps after it was last seen moving; an obstacle that has stood still longer (a
+parked cart, one stopped for good at a wall) has no field, so it cannot close a corridor for ever.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+from agvplan.conflicts import move_conflict
+from agvplan.dynamic.obstacles import step_blocked
+from agvplan.grid import DIRECTIONS, GridMap
+
+__all__ = ["KEEP", "FieldObstacle", "field_cells", "move_risk", "reach"]
+
+Cell = tuple[int, int]
+
+#: Probability that an obstacle keeps its estimated velocity in :func:`move_risk`.
+KEEP = 0.5
+
+
+def reach(grid: GridMap, cell: Cell) -> list[Cell]:
+    """Cells an obstacle at ``cell`` can occupy one step later: ``cell`` itself (a stop) and
+    every king neighbour it can step to (:func:`~agvplan.dynamic.obstacles.step_blocked`)."""
+    out = [cell]
+    for d in DIRECTIONS:
+        if not step_blocked(grid, cell, d):
+            out.append((cell[0] + d[0], cell[1] + d[1]))
+    return out
+
+
+@dataclass(frozen=True)
+class FieldObstacle:
+    """A visible moving obstacle: its cell, its likely next cell (``None`` if its velocity is
+    unknown) and every cell it can reach in one step."""
+
+    cell: Cell
+    likely: Cell | None
+    cells: tuple[Cell, ...]
+
+
+def field_cells(obstacles: Iterable[FieldObstacle]) -> set[Cell]:
+    """The protective field: every cell a moving obstacle occupies or can reach in one step."""
+    return {c for o in obstacles for c in o.cells}
+
+
+def move_risk(agv: Cell, nxt: Cell, obstacles: Sequence[FieldObstacle]) -> float:
+    """Expected number of collisions (vertex, swap, crossing; SPEC 7.2) of the AGV move
+    ``agv -> nxt`` (``nxt == agv``: staying) when each obstacle moves to its likely cell with
+    probability :data:`KEEP` and otherwise to any of its reachable cells uniformly.
+
+    Zero exactly when ``nxt`` is outside the field (or, for a stay, when ``agv`` is).
+    """
+    risk = 0.0
+    for o in obstacles:
+        keep = KEEP if o.likely is not None else 0.0
+        spread = (1.0 - keep) / len(o.cells)
+        for c in o.cells:
+            w = spread + (keep if c == o.likely else 0.0)
+            if move_conflict(agv, nxt, o.cell, c) is not None:
+                risk += w
+    return risk
