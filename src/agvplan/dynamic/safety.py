@@ -11,11 +11,14 @@ obstacle. The AGV's own cell may itself be in a field (an obstacle next to it ca
 then staying is not safe either, and the AGV takes the move of least risk (:func:`move_risk`,
 the expected number of collisions when each obstacle keeps its estimated velocity with
 probability :data:`KEEP` and otherwise takes any of its possible moves at random), which is
-usually a step away.
+usually a step away. To get there less often, a move is preferred after which the AGV will
+still have a move out of every field wherever the obstacles go next (:func:`can_escape`): a
+cell two steps from a walker with a wall behind it is a trap.
 
-An obstacle counts as *moving* while its velocity is not yet known (first sighting) and for
-``memory`` steps after it was last seen moving; an obstacle that has stood still longer (a
-parked cart, one stopped for good at a wall) has no field, so it cannot close a corridor for ever.
+An obstacle counts as *moving* from its first sighting on until it has been seen standing
+still for more than ``memory`` steps (a walker may pause); an obstacle that has stood still
+longer (a parked cart, one stopped for good at a wall) has no field, so it cannot close a
+corridor for ever.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from agvplan.conflicts import move_conflict
 from agvplan.dynamic.obstacles import step_blocked
 from agvplan.grid import DIRECTIONS, GridMap
 
-__all__ = ["KEEP", "FieldObstacle", "field_cells", "move_risk", "reach"]
+__all__ = ["KEEP", "FieldObstacle", "can_escape", "field_cells", "move_risk", "reach"]
 
 Cell = tuple[int, int]
 
@@ -76,3 +79,25 @@ def move_risk(agv: Cell, nxt: Cell, obstacles: Sequence[FieldObstacle]) -> float
             if move_conflict(agv, nxt, o.cell, c) is not None:
                 risk += w
     return risk
+
+
+def can_escape(grid: GridMap, cell: Cell, moves: Sequence[Cell],
+               obstacles: Sequence[FieldObstacle]) -> bool:
+    """Whether an AGV at ``cell`` one step from now, with the moves ``moves`` (its cell
+    included), will have a move out of every field wherever the obstacles within three cells
+    go next (all joint moves are tried; farther obstacles cannot reach it in two steps)."""
+    near = [o for o in obstacles
+            if max(abs(o.cell[0] - cell[0]), abs(o.cell[1] - cell[1])) <= 3]
+    reach_of: dict[Cell, set[Cell]] = {}
+
+    def fields(c: Cell) -> set[Cell]:
+        if c not in reach_of:
+            reach_of[c] = set(reach(grid, c))
+        return reach_of[c]
+
+    def ok(k: int, taken: set[Cell]) -> bool:
+        if k == len(near):
+            return any(m not in taken for m in moves)
+        return all(ok(k + 1, taken | fields(c)) for c in near[k].cells)
+
+    return ok(0, set())

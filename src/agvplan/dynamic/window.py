@@ -22,7 +22,7 @@ import numpy as np
 
 from agvplan.conflicts import move_conflict
 from agvplan.dynamic.obstacles import constant_velocity_track
-from agvplan.dynamic.safety import FieldObstacle, move_risk, reach
+from agvplan.dynamic.safety import FieldObstacle, can_escape, move_risk, reach
 from agvplan.grid import GridMap
 from agvplan.planners.pso import PSOParams, SwarmPlanner
 
@@ -177,8 +177,8 @@ class ScrollWindow:
         AGV's own cell is in such a field, take the move of least risk (usually a step away).
         ``False`` is the paper's literal window (predicted conflicts only).
     safety_memory : int or None
-        Steps an obstacle keeps its field after it was last seen moving (default R); one that
-        stood still longer counts as parked.
+        Steps an obstacle keeps its field after it was last seen moving or first sighted
+        (default R); one seen standing still longer counts as parked.
     replan : callable ``(cell, blocked) -> path or None``
         Global re-planner from ``cell`` to the goal on the map with ``blocked`` cells added.
     rng : numpy.random.Generator
@@ -240,6 +240,7 @@ class ScrollWindow:
                     self._moved[oid] = t
             else:
                 v, known = (0, 0), False
+                self._moved[oid] = t  # a new sighting may be moving: field until seen parked
             self._last[oid] = (t, cell)
             track = constant_velocity_track(self.grid, cell, v, self.track_len)
             out.append(Estimate(oid, cell, v, known, track))
@@ -405,8 +406,8 @@ class ScrollWindow:
 
     # ------------------------------------------------------------------ protective field
     def field_obstacles(self, t: int, est: Sequence[Estimate]) -> list[FieldObstacle]:
-        """The sensed obstacles that keep a protective field at step ``t``: velocity unknown,
-        or seen moving within the last ``safety_memory`` steps (:mod:`.safety`)."""
+        """The sensed obstacles that keep a protective field at step ``t``: all but those
+        seen standing still for more than ``safety_memory`` steps (:mod:`.safety`)."""
         out = []
         for e in est:
             last = self._moved.get(e.id)
@@ -418,23 +419,33 @@ class ScrollWindow:
 
     def _guard(self, t: int, agv: Cell, dec: Decision, est: Sequence[Estimate]) -> Decision:
         """Keep the chosen move out of the protective field (issue 12): a move (or a stay)
-        that a moving obstacle can meet next step is replaced by the move of least risk, ties
-        broken by the steps it stays clear of the predicted tracks, then the planned cell, then
-        a stay, then the distance to the plan's next cell."""
+        that a moving obstacle can meet next step, or after which the AGV could be cornered
+        (:func:`~agvplan.dynamic.safety.can_escape`), is replaced by the move of least risk,
+        ties broken by the escape, the steps it stays clear of the predicted tracks, then the
+        planned cell, then a stay, then the distance to the plan's next cell."""
         obs = self.field_obstacles(t, est)
-        if not obs or move_risk(agv, dec.next_cell, obs) == 0.0:
+        if not obs:
+            return dec
+        moves = {agv: self._moves(agv)}
+
+        def escape(c: Cell) -> bool:
+            if c not in moves:
+                moves[c] = self._moves(c)
+            return can_escape(self.grid, c, moves[c], obs)
+
+        if move_risk(agv, dec.next_cell, obs) == 0.0 and escape(dec.next_cell):
             return dec
         plan = list(dec.route) if dec.next_cell == agv else [agv] + list(dec.route)
         target = next((c for c in plan if c != agv), self.goal)
         surv = self._survival(agv, est)
-        cand = [agv] + [(x, y) for x, y, _ in self.grid.neighbors(*agv)]
 
         def key(c: Cell) -> tuple:
             risk = move_risk(agv, c, obs) + (0.0 if c in surv else 1.0)
             d = max(abs(c[0] - target[0]), abs(c[1] - target[1]))
-            return (round(risk, 9), -surv.get(c, -1), c != dec.next_cell, c != agv, d, c)
+            return (round(risk, 9), not escape(c), -surv.get(c, -1), c != dec.next_cell,
+                    c != agv, d, c)
 
-        best = min(cand, key=key)
+        best = min(moves[agv], key=key)
         if best == dec.next_cell:
             return dec
         detail = {"instead_of": dec.label, "planned": list(dec.next_cell),
@@ -453,6 +464,10 @@ class ScrollWindow:
                 route = [best] + plan
         return Decision(best, route, kind, dec.events + [{"t": t, "kind": kind, "detail": detail}],
                         used_pso=dec.used_pso, replanned=dec.replanned)
+
+    def _moves(self, cell: Cell) -> list[Cell]:
+        """The AGV's cells one step after ``cell``: a stay and every legal move."""
+        return [cell] + [(x, y) for x, y, _ in self.grid.neighbors(*cell)]
 
     @staticmethod
     def _parks_on(e: Estimate, route: Sequence[Cell]) -> Cell | None:
