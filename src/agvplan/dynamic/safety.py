@@ -11,9 +11,11 @@ obstacle. The AGV's own cell may itself be in a field (an obstacle next to it ca
 then staying is not safe either, and the AGV takes the move of least risk (:func:`move_risk`,
 the expected number of collisions when each obstacle keeps its estimated velocity with
 probability :data:`KEEP` and otherwise takes any of its possible moves at random), which is
-usually a step away. To get there less often, a move is preferred after which the AGV will
-still have a move out of every field wherever the obstacles go next (:func:`can_escape`): a
-cell two steps from a walker with a wall behind it is a trap.
+usually a step away. To get there less often, among the moves outside the field the AGV
+prefers, after the one that stays longest clear of the predicted tracks, one after which it
+will still have a move out of every field wherever the obstacles go next (:func:`can_escape`):
+a cell two steps from a walker with a wall behind it is a trap. (Survival comes first: against
+a cart in a corridor a side pocket is the way out, although a walker could follow into it.)
 
 An obstacle counts as *moving* from its first sighting on until it has been seen standing
 still for more than ``memory`` steps (a walker may pause); an obstacle that has stood still
@@ -84,8 +86,8 @@ def move_risk(agv: Cell, nxt: Cell, obstacles: Sequence[FieldObstacle]) -> float
 def can_escape(grid: GridMap, cell: Cell, moves: Sequence[Cell],
                obstacles: Sequence[FieldObstacle]) -> bool:
     """Whether an AGV at ``cell`` one step from now, with the moves ``moves`` (its cell
-    included), will have a move out of every field wherever the obstacles within three cells
-    go next (all joint moves are tried; farther obstacles cannot reach it in two steps)."""
+    included), will have a move out of every field wherever the obstacles within three cells go
+    next (all joint moves are tried; farther ones cannot reach it in two steps)."""
     near = [o for o in obstacles
             if max(abs(o.cell[0] - cell[0]), abs(o.cell[1] - cell[1])) <= 3]
     reach_of: dict[Cell, set[Cell]] = {}

@@ -254,10 +254,12 @@ class ScrollWindow:
                 max(0, agv[1] - r), min(self.grid.height - 1, agv[1] + r))
 
     # ------------------------------------------------------------------ safety
-    def _survival(self, agv: Cell, est: Sequence[Estimate]) -> dict[Cell, int]:
+    def _survival(self, agv: Cell, est: Sequence[Estimate],
+                  horizon: int | None = None) -> dict[Cell, int]:
         """For each first move ``agv -> c`` (wait included) that is conflict-free at ``h = 1``,
-        the number of steps (up to H) the AGV can then stay conflict-free (space-time DP)."""
-        H = max(1, self.horizon)
+        the number of steps (up to ``horizon``, default H) the AGV can then stay conflict-free
+        (space-time DP)."""
+        H = max(1, self.horizon if horizon is None else horizon)
         g = self.grid
         x0, y0 = agv
         region = [(x, y) for x in range(x0 - H, x0 + H + 1) for y in range(y0 - H, y0 + H + 1)
@@ -421,8 +423,8 @@ class ScrollWindow:
         """Keep the chosen move out of the protective field (issue 12): a move (or a stay)
         that a moving obstacle can meet next step, or after which the AGV could be cornered
         (:func:`~agvplan.dynamic.safety.can_escape`), is replaced by the move of least risk,
-        ties broken by the escape, the steps it stays clear of the predicted tracks, then the
-        planned cell, then a stay, then the distance to the plan's next cell."""
+        ties broken by the steps it stays clear of the predicted tracks (up to 2H), the escape,
+        then the planned cell, then a stay, then the distance to the plan's next cell."""
         obs = self.field_obstacles(t, est)
         if not obs:
             return dec
@@ -437,12 +439,12 @@ class ScrollWindow:
             return dec
         plan = list(dec.route) if dec.next_cell == agv else [agv] + list(dec.route)
         target = next((c for c in plan if c != agv), self.goal)
-        surv = self._survival(agv, est)
+        surv = self._survival(agv, est, 2 * max(1, self.horizon))
 
         def key(c: Cell) -> tuple:
             risk = move_risk(agv, c, obs) + (0.0 if c in surv else 1.0)
             d = max(abs(c[0] - target[0]), abs(c[1] - target[1]))
-            return (round(risk, 9), not escape(c), -surv.get(c, -1), c != dec.next_cell,
+            return (round(risk, 9), -surv.get(c, -1), not escape(c), c != dec.next_cell,
                     c != agv, d, c)
 
         best = min(moves[agv], key=key)
