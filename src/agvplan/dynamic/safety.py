@@ -25,14 +25,16 @@ corridor for ever.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from agvplan.conflicts import move_conflict
 from agvplan.dynamic.obstacles import step_blocked
 from agvplan.grid import DIRECTIONS, GridMap
 
-__all__ = ["KEEP", "FieldObstacle", "can_escape", "field_cells", "move_risk", "reach"]
+__all__ = ["KEEP", "FieldObstacle", "appeared_on_agv", "can_escape", "field_cells", "move_risk",
+           "reach"]
 
 Cell = tuple[int, int]
 
@@ -103,3 +105,12 @@ def can_escape(grid: GridMap, cell: Cell, moves: Sequence[Cell],
         return all(ok(k + 1, taken | fields(c)) for c in near[k].cells)
 
     return ok(0, set())
+
+
+def appeared_on_agv(collision_log: Iterable[Mapping[str, Any]],
+                    tracks: Mapping[str, Sequence[Cell | None]]) -> list[Mapping[str, Any]]:
+    """The collisions of ``collision_log`` (entries ``{"t", "obstacle", "kind"}``) with an
+    obstacle that was absent one step before: it appeared on the AGV's cell, which no
+    sensor-based planner can avoid (reported apart from the AGV's own collisions)."""
+    return [c for c in collision_log
+            if c["t"] == 0 or tracks[c["obstacle"]][c["t"] - 1] is None]
