@@ -93,6 +93,7 @@ def _compare(grid, docs, on: list[SimResult], off: list[SimResult]) -> dict[str,
     avoidable = ok_on = ok_off = strict_on = 0
     vs_off: list[float] = []
     vs_opt: list[float] = []
+    off_vs_opt: list[float] = []
     failed: list[str] = []
     for doc, a, b in zip(docs, on, off, strict=True):
         T = a.scenario["max_steps"]
@@ -108,6 +109,8 @@ def _compare(grid, docs, on: list[SimResult], off: list[SimResult]) -> dict[str,
         ok_off += _clean(b)
         if not _clean(a):
             failed.append(doc["name"])
+        if _clean(b):
+            off_vs_opt.append(b.steps - opt)
         if _clean(a):
             vs_opt.append(a.steps - opt)
             if _clean(b):
@@ -116,7 +119,8 @@ def _compare(grid, docs, on: list[SimResult], off: list[SimResult]) -> dict[str,
     return {"avoidable": avoidable, "clean_rate_field": ok_on / n,
             "clean_rate_no_field": ok_off / n, "strict_rate_field": strict_on / n,
             "extra_steps_vs_no_field": _stats(vs_off),
-            "extra_steps_vs_oracle": _stats(vs_opt), "failed_with_field": failed}
+            "extra_steps_vs_oracle": _stats(vs_opt),
+            "extra_steps_no_field_vs_oracle": _stats(off_vs_opt), "failed_with_field": failed}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -223,7 +227,8 @@ def _print(summary: dict[str, Any]) -> None:
         print(f"extra steps of the field: vs the window without it mean {f(vo['mean'])} "
               f"median {f(vo['median'])} max {f(vo['max'])} (n={vo['n']}); vs the oracle's "
               f"fewest steps mean {f(vp['mean'])} median {f(vp['median'])} max {f(vp['max'])} "
-              f"(n={vp['n']})")
+              f"(n={vp['n']}); the window without the field vs the oracle mean "
+              f"{f(c['extra_steps_no_field_vs_oracle']['mean'])} (when it arrives cleanly)")
         if c["failed_with_field"]:
             print(f"failed with the field: {', '.join(c['failed_with_field'][:20])}")
 

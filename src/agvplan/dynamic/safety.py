@@ -25,7 +25,7 @@ corridor for ever.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -85,26 +85,21 @@ def move_risk(agv: Cell, nxt: Cell, obstacles: Sequence[FieldObstacle]) -> float
     return risk
 
 
-def can_escape(grid: GridMap, cell: Cell, moves: Sequence[Cell],
-               obstacles: Sequence[FieldObstacle]) -> bool:
+def can_escape(cell: Cell, moves: Sequence[Cell], obstacles: Sequence[FieldObstacle],
+               reach_of: Callable[[Cell], Iterable[Cell]]) -> bool:
     """Whether an AGV at ``cell`` one step from now, with the moves ``moves`` (its cell
     included), will have a move out of every field wherever the obstacles within three cells go
-    next (all joint moves are tried; farther ones cannot reach it in two steps)."""
+    next (all joint moves are tried; farther ones cannot reach it in two steps). ``reach_of``
+    is :func:`reach` on the map (cached by the caller)."""
     near = [o for o in obstacles
             if max(abs(o.cell[0] - cell[0]), abs(o.cell[1] - cell[1])) <= 3]
-    reach_of: dict[Cell, set[Cell]] = {}
 
-    def fields(c: Cell) -> set[Cell]:
-        if c not in reach_of:
-            reach_of[c] = set(reach(grid, c))
-        return reach_of[c]
-
-    def ok(k: int, taken: set[Cell]) -> bool:
+    def ok(k: int, taken: frozenset[Cell]) -> bool:
         if k == len(near):
             return any(m not in taken for m in moves)
-        return all(ok(k + 1, taken | fields(c)) for c in near[k].cells)
+        return all(ok(k + 1, taken.union(reach_of(c))) for c in near[k].cells)
 
-    return ok(0, set())
+    return ok(0, frozenset())
 
 
 def appeared_on_agv(collision_log: Iterable[Mapping[str, Any]],

@@ -215,6 +215,8 @@ class ScrollWindow:
         self.safety_field = safety_field
         self.safety_memory = int(safety_memory) if safety_memory is not None else self.radius
         self._moved: dict[str, int] = {}  # obstacle id -> last step it was seen moving
+        self._move_cache: dict[Cell, list[Cell]] = {}
+        self._reach_cache: dict[Cell, tuple[Cell, ...]] = {}
         self.replan = replan
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self._last: dict[str, tuple[int, Cell]] = {}
@@ -258,13 +260,14 @@ class ScrollWindow:
                   horizon: int | None = None) -> dict[Cell, int]:
         """For each first move ``agv -> c`` (wait included) that is conflict-free at ``h = 1``,
         the number of steps (up to ``horizon``, default H) the AGV can then stay conflict-free
-        (space-time DP)."""
+        (space-time DP over the cells within ``min(horizon, R)`` of the AGV)."""
         H = max(1, self.horizon if horizon is None else horizon)
         g = self.grid
         x0, y0 = agv
-        region = [(x, y) for x in range(x0 - H, x0 + H + 1) for y in range(y0 - H, y0 + H + 1)
+        r = min(H, max(1, self.radius))
+        region = [(x, y) for x in range(x0 - r, x0 + r + 1) for y in range(y0 - r, y0 + r + 1)
                   if g.is_free(x, y)]
-        moves = {c: [c] + [(nx, ny) for nx, ny, _ in g.neighbors(*c)] for c in region}
+        moves = {c: self._moves(c) for c in region}
 
         def vertex_ok(c: Cell, h: int) -> bool:
             return all(_at(e.track, h) != c for e in est)
@@ -416,7 +419,7 @@ class ScrollWindow:
             if e.known and (last is None or t - last > self.safety_memory):
                 continue
             likely = _at(e.track, 1) if e.known else None
-            out.append(FieldObstacle(e.cell, likely, tuple(reach(self.grid, e.cell))))
+            out.append(FieldObstacle(e.cell, likely, self._reach(e.cell)))
         return out
 
     def _guard(self, t: int, agv: Cell, dec: Decision, est: Sequence[Estimate]) -> Decision:
@@ -428,12 +431,8 @@ class ScrollWindow:
         obs = self.field_obstacles(t, est)
         if not obs:
             return dec
-        moves = {agv: self._moves(agv)}
-
         def escape(c: Cell) -> bool:
-            if c not in moves:
-                moves[c] = self._moves(c)
-            return can_escape(self.grid, c, moves[c], obs)
+            return can_escape(c, self._moves(c), obs, self._reach)
 
         if move_risk(agv, dec.next_cell, obs) == 0.0 and escape(dec.next_cell):
             return dec
@@ -447,7 +446,7 @@ class ScrollWindow:
             return (round(risk, 9), -surv.get(c, -1), not escape(c), c != dec.next_cell,
                     c != agv, d, c)
 
-        best = min(moves[agv], key=key)
+        best = min(self._moves(agv), key=key)
         if best == dec.next_cell:
             return dec
         detail = {"instead_of": dec.label, "planned": list(dec.next_cell),
@@ -468,8 +467,20 @@ class ScrollWindow:
                         used_pso=dec.used_pso, replanned=dec.replanned)
 
     def _moves(self, cell: Cell) -> list[Cell]:
-        """The AGV's cells one step after ``cell``: a stay and every legal move."""
-        return [cell] + [(x, y) for x, y, _ in self.grid.neighbors(*cell)]
+        """The AGV's cells one step after ``cell``: a stay and every legal move (cached)."""
+        out = self._move_cache.get(cell)
+        if out is None:
+            out = [cell] + [(x, y) for x, y, _ in self.grid.neighbors(*cell)]
+            self._move_cache[cell] = out
+        return out
+
+    def _reach(self, cell: Cell) -> tuple[Cell, ...]:
+        """Where an obstacle at ``cell`` can be one step later (cached :func:`.safety.reach`)."""
+        out = self._reach_cache.get(cell)
+        if out is None:
+            out = tuple(reach(self.grid, cell))
+            self._reach_cache[cell] = out
+        return out
 
     @staticmethod
     def _parks_on(e: Estimate, route: Sequence[Cell]) -> Cell | None:
