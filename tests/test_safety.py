@@ -18,10 +18,11 @@ import agvplan
 from agvplan.dynamic import Obstacle, ScrollWindow, simulate
 from agvplan.dynamic.generate import generate_scenarios
 from agvplan.dynamic.safety import KEEP, FieldObstacle, appeared_on_agv, move_risk, reach
-from agvplan.dynamic.scenario import parse_scenario
+from agvplan.dynamic.scenario import load_scenario, parse_scenario
 from agvplan.dynamic.walkers import WALKER_KINDS
 from agvplan.errors import InputError
 from agvplan.grid import GridMap
+from cli_run import run_cli
 from dynamic_oracle import KING, conflict, earliest_arrival, legal, obstacle_positions
 
 
@@ -279,3 +280,27 @@ def test_without_the_field_the_window_collides_on_avoidable_walker_scenarios(wal
           f"the field rescues {rescued}")
     assert collided >= 0.15 * checked
     assert rescued >= collided - 1
+
+
+@pytest.mark.parametrize("kind", WALKER_KINDS)
+def test_walker_scenarios_from_the_cli_meet_the_agv_path(tmp_path, capsys, kind):
+    out = tmp_path / kind
+    code, _, err = run_cli(["scenarios", "generate", "--kind", kind, "--count", "3",
+                            "--out", str(out), "--seed", "3"], capsys)
+    assert code == 0, err
+    files = sorted(out.glob("*.yaml"))
+    assert len(files) == 3
+    for f in files:
+        scn = load_scenario(f)
+        res = scn.run()
+        P = res.global_path  # the generator's P (same planner and seed)
+        obs = [{k: v for k, v in o.items() if v is not None}
+               for o in scn.spec.model_dump()["obstacles"]]
+        _check(res, scn.grid.blocked, obs)
+        T = len(P) + 2
+        tracks = _tracks(scn.grid.blocked, obs, T)
+        slack = 0 if kind == "turning" else 1  # at P[j] at time j / next to it at j +- 1
+        assert any(tr[t] is not None and max(abs(tr[t][0] - P[j][0]),
+                                             abs(tr[t][1] - P[j][1])) <= slack
+                   for tr in tracks for j in range(len(P))
+                   for t in range(max(0, j - slack), min(T, j + slack) + 1)), f.name

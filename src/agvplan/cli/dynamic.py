@@ -75,7 +75,8 @@ def simulate_command(
 
 
 def generate_command(
-    kind: Annotated[str, typer.Option("--kind", help="head-on | side | unreachable | random")],
+    kind: Annotated[str, typer.Option(
+        "--kind", help="head-on | side | unreachable | random | turning | corners")],
     count: Annotated[int, typer.Option("--count", min=1, max=100000,
                                        help="Number of scenarios.")] = 10,
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("scenarios"),
@@ -88,11 +89,11 @@ def generate_command(
 ) -> None:
     """Write scenario files built as in SPEC 7.5 (relative to the AGV's global path)."""
     from agvplan.api import builtin_maps
-    from agvplan.dynamic.generate import KINDS, generate_scenarios
+    from agvplan.dynamic.generate import ALL_KINDS, generate_scenarios
     from agvplan.dynamic.scenario import dump_scenario
 
-    if kind not in KINDS:
-        raise InputError(f"--kind must be one of {', '.join(KINDS)}, got {kind!r}")
+    if kind not in ALL_KINDS:
+        raise InputError(f"--kind must be one of {', '.join(ALL_KINDS)}, got {kind!r}")
     grid = resolve_map(map_)
     s = parse_cell(start, "--start") if start is not None else None
     g = parse_cell(goal, "--goal") if goal is not None else None
