@@ -150,6 +150,10 @@ def test_a_parked_obstacle_loses_its_field():
         seen.append(bool(w.field_obstacles(t, est)))
     # moving until t = 2, then standing: field for 2 more steps, then parked
     assert seen == [True, True, True, True, True, False, False, False]
+    # never seen moving: the field of the first sighting (unknown velocity) and one step more
+    w = ScrollWindow(g, (11, 3), safety_memory=2)
+    assert [bool(w.field_obstacles(t, w.sense(t, (6, 5), {"p": (8, 3)}))) for t in range(4)] \
+        == [True, True, False, False]
 
 
 PARK_BESIDE = ["11111011111", "00000000000", "11111111111"]
@@ -158,9 +162,10 @@ PARK_BESIDE = ["11111011111", "00000000000", "11111111111"]
 @pytest.mark.parametrize("memory,reaches", [(None, True), (1000, False)])
 def test_a_cart_parked_beside_a_corridor_does_not_close_it(memory, reaches):
     g = _grid(PARK_BESIDE)
-    cart = Obstacle("cart", 0, start=(5, 1), velocity=(0, -1))  # stops in the niche at (5, 0)
-    P = [(x, 1) for x in range(11)]
-    res = simulate(g, (0, 1), (10, 1), [cart], global_path=P, safety_memory=memory)
+    # seen moving into the niche at (5, 0), where it stops for good beside the corridor
+    cart = Obstacle("cart", 0, start=(5, 1), velocity=(0, -1))
+    P = [(x, 1) for x in range(2, 11)]
+    res = simulate(g, (2, 1), (10, 1), [cart], global_path=P, safety_memory=memory)
     assert _check(res, g.blocked, [{"id": "cart", "start": [5, 1], "velocity": [0, -1]}]) == 0
     assert res.reached is reaches
     if reaches:

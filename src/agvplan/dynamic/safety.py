@@ -17,10 +17,11 @@ will still have a move out of every field wherever the obstacles go next (:func:
 a cell two steps from a walker with a wall behind it is a trap. (Survival comes first: against
 a cart in a corridor a side pocket is the way out, although a walker could follow into it.)
 
-An obstacle counts as *moving* from its first sighting on until it has been seen standing
-still for more than ``memory`` steps (a walker may pause); an obstacle that has stood still
-longer (a parked cart, one stopped for good at a wall) has no field, so it cannot close a
-corridor for ever.
+An obstacle counts as *moving* until it has been seen standing still for more than ``memory``
+steps after its last move (a walker may pause), or, if it was never seen moving, for more than
+:data:`SIGHTING_HOLD` step after it was sighted (it may be a walker caught pausing); an obstacle
+that has stood still longer (a parked cart, one stopped for good at a wall) has no field, so it
+cannot close a corridor for ever.
 """
 
 from __future__ import annotations
@@ -33,13 +34,15 @@ from agvplan.conflicts import move_conflict
 from agvplan.dynamic.obstacles import step_blocked
 from agvplan.grid import DIRECTIONS, GridMap
 
-__all__ = ["KEEP", "FieldObstacle", "appeared_on_agv", "can_escape", "field_cells", "move_risk",
+__all__ = ["KEEP", "SIGHTING_HOLD", "FieldObstacle", "appeared_on_agv", "can_escape", "field_cells", "move_risk",
            "reach"]
 
 Cell = tuple[int, int]
 
 #: Probability that an obstacle keeps its estimated velocity in :func:`move_risk`.
 KEEP = 0.5
+#: Steps an obstacle that has not been seen moving keeps its field after its sighting.
+SIGHTING_HOLD = 1
 
 
 def reach(grid: GridMap, cell: Cell) -> list[Cell]:

@@ -22,7 +22,7 @@ import numpy as np
 
 from agvplan.conflicts import move_conflict
 from agvplan.dynamic.obstacles import constant_velocity_track
-from agvplan.dynamic.safety import FieldObstacle, can_escape, move_risk, reach
+from agvplan.dynamic.safety import SIGHTING_HOLD, FieldObstacle, can_escape, move_risk, reach
 from agvplan.grid import GridMap
 from agvplan.planners.pso import PSOParams, SwarmPlanner
 
@@ -177,8 +177,9 @@ class ScrollWindow:
         AGV's own cell is in such a field, take the move of least risk (usually a step away).
         ``False`` is the paper's literal window (predicted conflicts only).
     safety_memory : int or None
-        Steps an obstacle keeps its field after it was last seen moving or first sighted
-        (default R); one seen standing still longer counts as parked.
+        Steps an obstacle keeps its field after it was last seen moving (default R); one
+        seen standing still longer, or never seen moving and sighted more than
+        :data:`~agvplan.dynamic.safety.SIGHTING_HOLD` steps ago, counts as parked.
     replan : callable ``(cell, blocked) -> path or None``
         Global re-planner from ``cell`` to the goal on the map with ``blocked`` cells added.
     rng : numpy.random.Generator
@@ -215,6 +216,7 @@ class ScrollWindow:
         self.safety_field = safety_field
         self.safety_memory = int(safety_memory) if safety_memory is not None else self.radius
         self._moved: dict[str, int] = {}  # obstacle id -> last step it was seen moving
+        self._sighted: dict[str, int] = {}  # obstacle id -> step of its (re)sighting
         self._move_cache: dict[Cell, list[Cell]] = {}
         self._reach_cache: dict[Cell, tuple[Cell, ...]] = {}
         self.replan = replan
@@ -242,7 +244,7 @@ class ScrollWindow:
                     self._moved[oid] = t
             else:
                 v, known = (0, 0), False
-                self._moved[oid] = t  # a new sighting may be moving: field until seen parked
+                self._sighted[oid] = t
             self._last[oid] = (t, cell)
             track = constant_velocity_track(self.grid, cell, v, self.track_len)
             out.append(Estimate(oid, cell, v, known, track))
@@ -411,12 +413,15 @@ class ScrollWindow:
 
     # ------------------------------------------------------------------ protective field
     def field_obstacles(self, t: int, est: Sequence[Estimate]) -> list[FieldObstacle]:
-        """The sensed obstacles that keep a protective field at step ``t``: all but those
-        seen standing still for more than ``safety_memory`` steps (:mod:`.safety`)."""
+        """The sensed obstacles that keep a protective field at step ``t`` (:mod:`.safety`):
+        velocity unknown, seen moving within the last ``safety_memory`` steps, or sighted
+        at most :data:`~agvplan.dynamic.safety.SIGHTING_HOLD` steps ago."""
         out = []
+        hold = min(SIGHTING_HOLD, self.safety_memory)
         for e in est:
-            last = self._moved.get(e.id)
-            if e.known and (last is None or t - last > self.safety_memory):
+            moved = self._moved.get(e.id, -(10**9))
+            sighted = self._sighted.get(e.id, -(10**9))
+            if e.known and t - moved > self.safety_memory and t - sighted > hold:
                 continue
             likely = _at(e.track, 1) if e.known else None
             out.append(FieldObstacle(e.cell, likely, self._reach(e.cell)))
