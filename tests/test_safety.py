@@ -150,10 +150,10 @@ def test_a_parked_obstacle_loses_its_field():
         seen.append(bool(w.field_obstacles(t, est)))
     # moving until t = 2, then standing: field for 2 more steps, then parked
     assert seen == [True, True, True, True, True, False, False, False]
-    # never seen moving: the field of the first sighting (unknown velocity) and one step more
-    w = ScrollWindow(g, (11, 3), safety_memory=2)
-    assert [bool(w.field_obstacles(t, w.sense(t, (6, 5), {"p": (8, 3)}))) for t in range(4)] \
-        == [True, True, False, False]
+    # never seen moving: the field of the first sighting (unknown velocity) and two steps more
+    w = ScrollWindow(g, (11, 3), safety_memory=3)
+    assert [bool(w.field_obstacles(t, w.sense(t, (6, 5), {"p": (8, 3)}))) for t in range(5)] \
+        == [True, True, True, False, False]
 
 
 PARK_BESIDE = ["11111011111", "00000000000", "11111111111"]

@@ -19,7 +19,7 @@ a cart in a corridor a side pocket is the way out, although a walker could follo
 
 An obstacle counts as *moving* until it has been seen standing still for more than ``memory``
 steps after its last move (a walker may pause), or, if it was never seen moving, for more than
-:data:`SIGHTING_HOLD` step after it was sighted (it may be a walker caught pausing); an obstacle
+:data:`SIGHTING_HOLD` steps after it was sighted (it may be a walker caught pausing); an obstacle
 that has stood still longer (a parked cart, one stopped for good at a wall) has no field, so it
 cannot close a corridor for ever.
 """
@@ -42,7 +42,7 @@ Cell = tuple[int, int]
 #: Probability that an obstacle keeps its estimated velocity in :func:`move_risk`.
 KEEP = 0.5
 #: Steps an obstacle that has not been seen moving keeps its field after its sighting.
-SIGHTING_HOLD = 1
+SIGHTING_HOLD = 2
 
 
 def reach(grid: GridMap, cell: Cell) -> list[Cell]:
