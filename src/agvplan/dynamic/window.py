@@ -28,6 +28,7 @@ from agvplan.planners.pso import PSOParams, SwarmPlanner
 
 __all__ = [
     "EVENT_KINDS",
+    "FIELD_EVENT_KINDS",
     "Decision",
     "Estimate",
     "ScrollWindow",
@@ -42,6 +43,8 @@ Cell = tuple[int, int]
 #: Event kinds of the decision log (issue 4, item 6).
 EVENT_KINDS = ("wait", "side_wait", "local_replan", "block_bypass", "global_replan", "step_aside",
                "field_wait", "field_step")
+#: The event kinds of the protective field (issue 12): a stay or a step instead of the plan.
+FIELD_EVENT_KINDS = ("field_wait", "field_step")
 
 
 def in_window(center: Cell, cell: Cell, radius: int) -> bool:

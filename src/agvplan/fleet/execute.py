@@ -505,7 +505,7 @@ def _execute_window(
     * **Deadlock.** The run stops after ``max_steps`` or ``stall_limit`` steps without
       progress; the AGVs not at their goals are reported in ``metrics["unfinished"]``.
     """
-    from agvplan.dynamic.window import EVENT_KINDS, ScrollWindow
+    from agvplan.dynamic.window import EVENT_KINDS, FIELD_EVENT_KINDS, ScrollWindow
 
     rng = np.random.default_rng(seed)
     grid = result.instance.grid
@@ -706,7 +706,8 @@ def _execute_window(
     exec_soc = sum(f for f in finish if f >= 0)
     all_tracks: list[Sequence[Cell | None]] = [*paths, *obs_tracks]
     all_tracks += [[c] * len(paths[0]) if paths else [c] for c in parked]
-    counts = {k: sum(1 for e in events if e["kind"] == k) for k in EVENT_KINDS}
+    counts = {k: sum(1 for e in events if e["kind"] == k) for k in EVENT_KINDS
+              if k not in FIELD_EVENT_KINDS}  # the fleet's windows keep no protective field
     planned_ms = max((a.cost for a in agents), default=0)
     m = {
         "completed": int(sum(done)),
