@@ -81,10 +81,16 @@ def _run(doc: dict[str, Any], field: bool) -> SimResult:
     return parse_scenario(doc, doc["name"]).run()
 
 
+def unforeseeable_collisions(res: SimResult) -> int:
+    """Collisions with an obstacle that appeared (absent one step before, or there from step
+    0) on the AGV's cell: no planner can see it coming, so they are reported apart
+    (:func:`agvplan.dynamic.safety.appeared_on_agv`)."""
+    return len(appeared_on_agv(res.collision_log, res.obstacles))
+
+
 def _clean(res: SimResult) -> bool:
     """Arrived without a collision of the AGV's own (appeared obstacles apart)."""
-    return res.reached and res.collisions == len(appeared_on_agv(res.collision_log,
-                                                                 res.obstacles))
+    return res.reached and res.collisions == unforeseeable_collisions(res)
 
 
 def _compare(grid, docs, on: list[SimResult], off: list[SimResult]) -> dict[str, Any]:
@@ -160,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
             runs_off.append(_run(doc, False))
     t_sim = time.perf_counter() - t0
     n = len(docs)
-    appeared = sum(bool(appeared_on_agv(r.collision_log, r.obstacles)) for r in runs)
+    appeared = sum(unforeseeable_collisions(r) > 0 for r in runs)
     extra = [r.metrics["extra_length"] for r in runs
              if r.reached and r.metrics.get("extra_length") is not None]
     summary: dict[str, Any] = {
@@ -173,7 +179,7 @@ def main(argv: list[str] | None = None) -> int:
                         for k, v in times.items()},
         "collision_free_rate": sum(r.collisions == 0 for r in runs) / n,
         "collision_free_rate_appeared_apart": sum(
-            r.collisions == len(appeared_on_agv(r.collision_log, r.obstacles)) for r in runs) / n,
+            r.collisions == unforeseeable_collisions(r) for r in runs) / n,
         "scenarios_with_appeared_obstacle": appeared,
         "reached_rate": sum(r.reached for r in runs) / n,
         "extra_length": _stats(extra),

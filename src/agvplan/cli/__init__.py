@@ -7,7 +7,9 @@ exit code 2.
 
 from __future__ import annotations
 
+import inspect
 import sys
+from typing import Annotated
 
 import typer
 
@@ -28,7 +30,39 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-_MODULES = ("core", "demo", "paper", "dynamic", "fleet", "bench")
+
+
+def _version_text() -> str:
+    """``agvplan X.Y.Z`` from the installed package metadata (the source's version otherwise)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return f"agvplan {version('agvplan')}"
+    except PackageNotFoundError:  # running from a source tree that was never installed
+        from agvplan import __version__
+
+        return f"agvplan {__version__}"
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        typer.echo(_version_text())
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_print_version, is_eager=True,
+                     help="Print the agvplan version and exit."),
+    ] = False,
+) -> None:
+    """AGV path planning on grid maps: ant colonies (TACA, IACA, IACA-ADPA), A*, scroll-window
+    local planning, multi-AGV time windows."""
+
+
+_MODULES = ("core", "demo", "paper", "dynamic", "fleet", "bench", "lifelong", "vda5050")
 
 
 def _register_all() -> None:
@@ -45,6 +79,31 @@ def _register_all() -> None:
 
 
 _register_all()
+
+
+def _reflow(text: str) -> str:
+    """Join the lines of each help paragraph, so the terminal wraps it at its own width (typer
+    keeps a docstring's line breaks). Paragraphs with list or indented lines stay as written."""
+    paragraphs = inspect.cleandoc(text).split("\n\n")
+    keep = ("-", "*", "|", " ", "\b")
+    return "\n\n".join(
+        p if any(line.startswith(keep) for line in p.splitlines()) else " ".join(p.split("\n"))
+        for p in paragraphs
+    )
+
+
+def _reflow_help(group: typer.Typer) -> None:
+    """Apply :func:`_reflow` to the help of every command and sub-group of ``group``."""
+    for info in group.registered_commands:
+        doc = info.help or inspect.getdoc(info.callback)
+        if doc:
+            info.help = _reflow(doc)
+    for ginfo in group.registered_groups:
+        if ginfo.typer_instance is not None:
+            _reflow_help(ginfo.typer_instance)
+
+
+_reflow_help(app)
 
 
 def fail(message: str, code: int = 2) -> None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -32,18 +32,44 @@ def _out_dir(out: Path) -> Path:
     return out
 
 
+def _why_not(res: Any, grid: Any) -> str:
+    """Why a run did not reach its goal, as `` (reason)`` for the one-line summary."""
+    from agvplan.planners.astar import shortest_length
+
+    goal = tuple(res.scenario["goal"])
+    if res.metrics.get("global_planner_failed"):
+        if shortest_length(grid, tuple(res.scenario["start"]), goal) == float("inf"):
+            return f" (goal {goal} cannot be reached from the start on this map)"
+        return f" (the global planner {res.scenario.get('planner')} found no path)"
+    return f" (stopped at the step limit of {res.scenario.get('max_steps')} steps)"
+
+
 def simulate_command(
     scenarios: Annotated[list[Path], typer.Argument(help="Scenario YAML files.")],
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("runs"),
     gif: Annotated[bool, typer.Option("--gif", help="Also write animation.gif.")] = False,
     seed: Annotated[int | None, typer.Option("--seed", min=0,
                                              help="Run seed (overrides the file's seed).")] = None,
+    sets: Annotated[list[str] | None, typer.Option(
+        "--set", help="Override a window or PSO option, SECTION.NAME=VALUE "
+        "(window.radius=4, pso.particles=20; see agvplan algos).")] = None,
 ) -> None:
     """Simulate AGVs among moving obstacles (scroll window + PSO, SPEC 7)."""
+    from agvplan.dynamic.config import window_config
     from agvplan.dynamic.scenario import load_scenario
+    from agvplan.options import parse_assignments
 
+    overrides = parse_assignments(sets or [])
+    unknown = sorted(set(overrides) - {"window", "pso"})
+    if unknown:
+        raise InputError(f"--set {unknown[0]}.*: simulate takes window.* and pso.* options")
     # validate everything before the first (possibly long) run
     loaded = [load_scenario(p) for p in scenarios]
+    for scn in loaded:
+        try:
+            window_config(overrides, scn.window)
+        except InputError as exc:
+            raise InputError(f"--set: {exc}") from None
     names = [s.name for s in loaded]
     dup = {n for n in names if names.count(n) > 1}
     if dup:
@@ -54,7 +80,7 @@ def simulate_command(
     root = _out_dir(out)
     bad = 0
     for scn in loaded:
-        res = scn.run(seed=seed, record=gif)
+        res = scn.run(seed=seed, record=gif, sets=overrides)
         d = root / scn.name
         d.mkdir(exist_ok=True)
         write_text_atomic(d / "trajectory.json", json.dumps(res.to_dict(), indent=1) + "\n")
@@ -66,7 +92,8 @@ def simulate_command(
         ok = res.reached and res.collisions == 0
         bad += not ok
         typer.echo(
-            f"{scn.name}: {'reached' if res.reached else 'NOT reached'} in {res.steps} steps, "
+            f"{scn.name}: {'reached' if res.reached else 'NOT reached' + _why_not(res, scn.grid)}"
+            f" in {res.steps} steps, "
             f"collisions {res.collisions}, waits {m.get('waits', 0)}, local re-plans "
             f"{m.get('local_replans', 0)}, block-and-bypass {m.get('block_bypass', 0)}, "
             f"global re-plans {m.get('global_replans', 0)}, step-asides "

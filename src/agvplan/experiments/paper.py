@@ -12,26 +12,44 @@ Every run is independent and seeded, so the results do not depend on the worker 
 
 from __future__ import annotations
 
-import csv
 import json
 import math
-import multiprocessing as mp
 import statistics
 import time
-from collections.abc import Callable, Iterable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol, TypeVar
+from typing import TYPE_CHECKING, Any
 
+from agvplan import metrics
 from agvplan.api import PAPER_GOAL, PAPER_START, builtin_map, builtin_maps, plan
+from agvplan.bench.runner import run_experiment
+from agvplan.bench.spec import (
+    Experiment,
+    code_version,
+    expand_spec,
+    map_hash,
+    resolved_params,
+    run_key,
+)
+from agvplan.bench.store import Store
 from agvplan.errors import InputError
+from agvplan.experiments import scale
 from agvplan.grid import GridMap
-from agvplan.io.atomic import atomic_path
 from agvplan.io.atomic import atomic_write_text as write_text_atomic
 from agvplan.planners.astar import astar
 from agvplan.planners.base import get_planner
+from agvplan.protocol import (
+    PROTOCOL,
+    NoProgress,
+    Progress,
+    execute,
+    mean,
+    pct,
+    protocol_params,
+    write_csv_atomic,
+)
 
 if TYPE_CHECKING:
     from agvplan.dynamic.simulate import SimResult
@@ -67,9 +85,6 @@ CONVERGENCE_MAP = "concave_trap"  # Fig. 5: the concave-type obstacle
 COMPARISON_MAP = "classic"  # Fig. 6
 ABLATION_MAPS = ("classic", "concave_trap")
 #: SPEC 3 protocol values; each is passed to the planners that accept it.
-PROTOCOL: dict[str, Any] = {"ants": 100, "iterations": 150, "Q": 1.0, "theta": 10}
-#: Optimal-hit tolerance against the A* optimum (SPEC 9 (a)).
-HIT_TOL = 1e-9
 #: Issue 3 point 2 targets for the improved colony.
 TARGET_HIT, TARGET_GAP, TARGET_RUNTIME_S = 0.95, 0.005, 0.030
 
@@ -85,21 +100,6 @@ STAT_COLUMNS = (
 )
 SUMMARY_COLUMNS = ("map", "algorithm") + STAT_COLUMNS
 ABLATION_SUMMARY_COLUMNS = ("map", "variant", "algorithm") + STAT_COLUMNS
-
-T = TypeVar("T")
-R = TypeVar("R")
-
-
-class Progress(Protocol):
-    """Progress reporting: ``task(label, total)`` returns a function called once per run."""
-
-    def task(self, label: str, total: int) -> Callable[[], None]: ...
-
-
-class _NoProgress:
-    def task(self, label: str, total: int) -> Callable[[], None]:
-        return lambda: None
-
 
 # --------------------------------------------------------------------------------- configuration
 @dataclass(frozen=True)
@@ -134,19 +134,19 @@ class PaperConfig:
         if isinstance(maps, str):
             maps = [m.strip() for m in maps.split(",") if m.strip()]
             if not maps:
-                raise InputError(f"--maps names no map; known: {', '.join(known)}")
+                raise InputError(f"maps names no map; known: {', '.join(known)}")
         if maps is None or len(maps) == 0:
             maps = QUICK_MAPS if quick else tuple(known)
         bad = [m for m in maps if m not in known]
         if bad:
-            raise InputError(f"unknown map {bad[0]!r} for --maps; known: {', '.join(known)}")
+            raise InputError(f"unknown map {bad[0]!r} in maps; known: {', '.join(known)}")
         if runs is None:
             runs = 3 if quick else 20
         if not isinstance(runs, int) or runs < 1:
-            raise InputError(f"--runs must be a positive integer, got {runs!r}")
+            raise InputError(f"runs must be a positive integer, got {runs!r}")
         workers = kw.get("workers", 1)
         if not isinstance(workers, int) or workers < 1:
-            raise InputError(f"--workers must be a positive integer, got {workers!r}")
+            raise InputError(f"workers must be a positive integer, got {workers!r}")
         for a in kw.get("algorithms", ALGORITHMS):
             get_planner(a)  # raises InputError for an unknown name
         return cls(out=Path(out), runs=runs, maps=tuple(dict.fromkeys(maps)), quick=quick, **kw)
@@ -156,12 +156,6 @@ class PaperConfig:
         """Maps of the ablation: classic only when quick, else classic and concave_trap."""
         maps = ("classic",) if self.quick else ABLATION_MAPS
         return tuple(m for m in maps if m in builtin_maps())
-
-
-def protocol_params(algorithm: str) -> dict[str, Any]:
-    """The SPEC 3 protocol values that ``algorithm`` accepts (e.g. Theta only for IACA-ADPA)."""
-    fields = get_planner(algorithm).Params.model_fields
-    return {k: v for k, v in PROTOCOL.items() if k in fields}
 
 
 @lru_cache(maxsize=32)
@@ -193,11 +187,6 @@ class Run:
     history: dict[str, list[float | None]] | None = None
 
 
-def _mean(values: Iterable[float | None]) -> float | None:
-    vals = [float(v) for v in values if v is not None and not math.isnan(v)]
-    return sum(vals) / len(vals) if vals else None
-
-
 def result_row(map_name: str, result: Any) -> dict[str, Any]:
     """The ``results.csv`` row of a :class:`~agvplan.result.PlanResult`."""
     return {
@@ -212,7 +201,7 @@ def result_row(map_name: str, result: Any) -> dict[str, Any]:
         "turning_angle": result.turning_angle,
         "best_iteration": result.best_iteration,
         "stable_iteration": result.stable_iteration,
-        "arrival_rate": _mean(result.history.get("arrival_rate", [])),
+        "arrival_rate": mean(result.history.get("arrival_rate", [])),
         "runtime_s": float(result.runtime_s),
         "path": [[int(x), int(y)] for x, y in result.path],
     }
@@ -229,79 +218,6 @@ def run_job(job: Job) -> Run:
     return Run(job, row, history)
 
 
-def execute(
-    fn: Callable[[T], R], jobs: Sequence[T], workers: int = 1,
-    advance: Callable[[], None] | None = None,
-) -> Iterator[R]:
-    """Apply ``fn`` to ``jobs`` and yield the results in job order.
-
-    With ``workers > 1`` the jobs run in a process pool; since every job is seeded on its own,
-    the results are the same for any worker count. An interrupted run cancels pending jobs.
-    """
-    advance = advance or (lambda: None)
-    if workers <= 1 or len(jobs) <= 1:
-        for job in jobs:
-            out = fn(job)
-            advance()
-            yield out
-        return
-    methods = mp.get_all_start_methods()
-    ctx = mp.get_context("fork" if "fork" in methods else "spawn")
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx)
-    try:
-        futures = [pool.submit(fn, job) for job in jobs]
-        for fut in futures:
-            out = fut.result()
-            advance()
-            yield out
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _cell(value: Any) -> str:
-    if value is None:
-        return ""
-    if isinstance(value, float):
-        return "" if math.isnan(value) else repr(value)
-    if isinstance(value, (list, tuple, dict)):
-        return json.dumps(value, separators=(",", ":"))
-    return str(value)
-
-
-class RowWriter:
-    """A CSV file written and flushed row by row, so an interrupted run keeps finished rows."""
-
-    def __init__(self, path: Path, columns: Sequence[str]) -> None:
-        self.columns = tuple(columns)
-        self._f = open(path, "w", newline="", encoding="utf-8")  # noqa: SIM115
-        self._w = csv.writer(self._f)
-        self._w.writerow(self.columns)
-        self._f.flush()
-
-    def write(self, row: dict[str, Any]) -> None:
-        self._w.writerow([_cell(row.get(c)) for c in self.columns])
-        self._f.flush()
-
-    def close(self) -> None:
-        self._f.close()
-
-    def __enter__(self) -> RowWriter:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-
-def write_csv_atomic(path: Path, columns: Sequence[str], rows: Iterable[dict[str, Any]]) -> None:
-    """Write a whole CSV file atomically (:func:`agvplan.io.atomic.atomic_path`)."""
-    with atomic_path(path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(columns)
-        for row in rows:
-            w.writerow([_cell(row.get(c)) for c in columns])
-
-
-# ------------------------------------------------------------------------------------ summary
 def summarize(
     rows: Sequence[dict[str, Any]], optimum: dict[str, float],
     by: Sequence[str] = ("map", "algorithm"),
@@ -310,7 +226,7 @@ def summarize(
 
     Lengths, turns and convergence iterations are taken over solved runs; ``std_length`` is the
     sample standard deviation (0 for one run). ``optimal_hit_rate`` counts the runs whose length
-    is within :data:`HIT_TOL` of the A* optimum ``optimum[map]`` (unsolved runs count as misses):
+    is optimal (:func:`agvplan.metrics.is_optimal`) against the A* optimum ``optimum[map]`` (unsolved runs count as misses):
     it is measured against the exact optimum, never against the best length found.
     """
     groups: dict[tuple, list[dict[str, Any]]] = {}
@@ -321,23 +237,23 @@ def summarize(
         opt = optimum[grp[0]["map"]]
         lengths = [r["length"] for r in grp if r["status"] == "solved" and r["length"] is not None]
         solved = [r for r in grp if r["status"] == "solved"]
-        hits = sum(1 for v in lengths if abs(v - opt) <= HIT_TOL)
+        hits = sum(1 for v in lengths if metrics.is_optimal(v, opt))
         out.append({
             **dict(zip(by, key, strict=True)),
             "runs": len(grp),
             "solved": len(solved),
             "best_length": min(lengths) if lengths else None,
-            "mean_length": _mean(lengths),
+            "mean_length": mean(lengths),
             "std_length": statistics.stdev(lengths) if len(lengths) > 1 else (
                 0.0 if lengths else None),
             "median_length": statistics.median(lengths) if lengths else None,
             "optimal_length": opt,
             "optimal_hit_rate": hits / len(grp),
-            "mean_gap": _mean(v / opt - 1.0 for v in lengths) if opt > 0 else None,
-            "mean_turns": _mean(r["turns"] for r in solved),
-            "mean_convergence_iteration": _mean(r["best_iteration"] for r in solved),
-            "mean_arrival_rate": _mean(r["arrival_rate"] for r in grp),
-            "mean_runtime_s": _mean(r["runtime_s"] for r in grp),
+            "mean_gap": mean(v / opt - 1.0 for v in lengths) if opt > 0 else None,
+            "mean_turns": mean(r["turns"] for r in solved),
+            "mean_convergence_iteration": mean(r["best_iteration"] for r in solved),
+            "mean_arrival_rate": mean(r["arrival_rate"] for r in grp),
+            "mean_runtime_s": mean(r["runtime_s"] for r in grp),
         })
     return out
 
@@ -466,6 +382,92 @@ def _optimum(map_name: str) -> float:
     return float(length)
 
 
+def bench_spec(name: str, jobs: Sequence[Job]) -> dict[str, Any]:
+    """The bench spec of ``jobs`` (a cartesian set: maps x algorithm entries x seeds): every
+    distinct (algorithm, parameters) is one algorithm entry, every map ``builtin:NAME`` with
+    the paper's start and goal."""
+    entries: dict[tuple[str, tuple[tuple[str, Any], ...]], str] = {}
+    for job in jobs:
+        entries.setdefault((job.algorithm, job.params), job.variant or job.algorithm)
+    return {
+        "name": name,
+        "maps": [f"builtin:{m}" for m in dict.fromkeys(j.map_name for j in jobs)],
+        "pairs": [{"paper": True}],
+        "connectivity": 8,
+        "corner_cutting": False,
+        "algorithms": [{"name": a, "label": label, "params": dict(params)}
+                       for (a, params), label in entries.items()],
+        "seeds": sorted({j.seed for j in jobs}),
+    }
+
+
+#: Sweeps with fewer runs go in this process: starting a Dask cluster and warming its workers
+#: takes 10-20 s, more than two workers save on the paper's 20x20 runs (~20 ms each).
+CLUSTER_MIN_RUNS = 1500
+
+
+def run_jobs(name: str, jobs: Sequence[Job], store_dir: Path, csv_path: Path,
+             columns: Sequence[str], workers: int = 1,
+             advance: Callable[[], None] | None = None) -> list[Run]:
+    """Run ``jobs`` through ``bench/`` (spec -> runner -> store in ``store_dir``, so an
+    interrupted run resumes and a stored row answers only a run it matches), export their rows
+    to ``csv_path`` in job order and return their :class:`Run` records.
+
+    On an interruption the finished (stored) runs are exported before it propagates. Results do
+    not depend on ``workers`` (a local Dask cluster for sweeps of :data:`CLUSTER_MIN_RUNS` runs
+    or more).
+    """
+    exp = expand_spec(bench_spec(name, jobs), store_dir)
+    tick = advance or (lambda: None)
+    n_workers = workers if workers > 1 and len(exp.runs) >= CLUSTER_MIN_RUNS else 0
+    try:
+        run_experiment(exp, store_dir, workers=n_workers, progress=False,
+                       on_batch=lambda n: _ticks(tick, n))
+    finally:
+        runs = _stored_runs(exp, jobs, store_dir)
+        write_csv_atomic(csv_path, columns, [r.row for r in runs])
+    return runs
+
+
+def _stored_runs(exp: Experiment, jobs: Sequence[Job], store_dir: Path) -> list[Run]:
+    """The :class:`Run` of every job whose run is in the store, in job order."""
+    with Store(store_dir, create=False) as store:
+        wanted = {r.key for r in exp.runs}
+        stored = {row["key"]: row for row in store.rows() if row["key"] in wanted}
+    out = []
+    for job in jobs:
+        grid, start, goal = paper_problem(job.map_name)
+        key = run_key(map_hash(grid), start, goal, job.algorithm,
+                      resolved_params(job.algorithm, dict(job.params)), job.seed,
+                      code_version(job.algorithm))
+        if key in stored:
+            out.append(_stored_run(job, stored[key]))
+    return out
+
+
+def _ticks(tick: Callable[[], None], n: int) -> None:
+    for _ in range(n):
+        tick()
+
+
+def _stored_run(job: Job, row: dict[str, Any]) -> Run:
+    """A :class:`Run` from its stored bench row (the ``results.csv`` columns)."""
+    history = json.loads(row["history"]) if row["history"] else {}
+    out = {
+        "map": job.map_name, "algorithm": job.algorithm, "seed": job.seed,
+        "status": row["status"], "length": row["length"],
+        "optimal_length": row["optimal_length"], "gap": row["gap"], "turns": row["turns"],
+        "turning_angle": row["turning_angle"], "best_iteration": row["best_iteration"],
+        "stable_iteration": row["stable_iteration"],
+        "arrival_rate": mean(history.get("arrival_rate", [])),
+        "runtime_s": float(row["runtime_s"] or 0.0),
+        "path": json.loads(row["path"]) if row["path"] else [],
+    }
+    if job.variant:
+        out = {"variant": job.variant, **out}
+    return Run(job, out, history if job.keep_history else None)
+
+
 def run_paper(config: PaperConfig, progress: Progress | None = None) -> PaperResults:
     """Run the protocol (and ablation, and ``--scale``) and write the CSV files into ``config.out``.
 
@@ -473,7 +475,7 @@ def run_paper(config: PaperConfig, progress: Progress | None = None) -> PaperRes
     ``ablation.csv`` (row by row) and ``ablation_summary.csv``; ``--scale`` writes ``scale.csv``
     via :mod:`agvplan.experiments.scale`. ``report.md`` is written by :func:`write_report`.
     """
-    progress = progress or _NoProgress()
+    progress = progress or NoProgress()
     t0 = time.perf_counter()
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -487,12 +489,11 @@ def run_paper(config: PaperConfig, progress: Progress | None = None) -> PaperRes
         for m in maps for a in config.algorithms for s in range(config.runs)
     ]
     advance = progress.task("paper protocol", len(jobs))
-    with RowWriter(out / "results.csv", RESULT_COLUMNS) as w:
-        for run in execute(run_job, jobs, config.workers, advance):
-            w.write(run.row)
-            res.rows.append(run.row)
-            if run.history is not None:
-                res.histories.setdefault(run.job.algorithm, []).append(run.history)
+    for run in run_jobs("paper", jobs, out / "bench", out / "results.csv", RESULT_COLUMNS,
+                        config.workers, advance):
+        res.rows.append(run.row)
+        if run.history is not None:
+            res.histories.setdefault(run.job.algorithm, []).append(run.history)
     res.summary = summarize(res.rows, optimum)
     write_csv_atomic(out / "summary.csv", SUMMARY_COLUMNS, res.summary)
 
@@ -506,10 +507,9 @@ def run_paper(config: PaperConfig, progress: Progress | None = None) -> PaperRes
             for m in abl_maps for v in res.variants for s in range(abl_runs)
         ]
         advance = progress.task("ablation", len(jobs))
-        with RowWriter(out / "ablation.csv", ABLATION_COLUMNS) as w:
-            for run in execute(run_job, jobs, config.workers, advance):
-                w.write(run.row)
-                res.ablation_rows.append(run.row)
+        runs = run_jobs("paper-ablation", jobs, out / "bench", out / "ablation.csv",
+                        ABLATION_COLUMNS, config.workers, advance)
+        res.ablation_rows = [run.row for run in runs]
         res.ablation_summary = summarize(res.ablation_rows, optimum, by=("map", "variant",
                                                                         "algorithm"))
         write_csv_atomic(out / "ablation_summary.csv", ABLATION_SUMMARY_COLUMNS,
@@ -518,12 +518,10 @@ def run_paper(config: PaperConfig, progress: Progress | None = None) -> PaperRes
     _dynamic_cases(res, progress)
 
     if config.scale:
-        from agvplan.experiments import scale
-
         data_dir = scale.shared_grid_dir()
         if data_dir is None:
             res.scale_note = (
-                "--scale skipped: the shared MovingAI folder was not found (looked in "
+                "scale study skipped: the shared MovingAI folder was not found (looked in "
                 f"{', '.join(str(p) for p in scale.candidate_dirs())}; set AGVPLAN_SHARED_DATA)."
             )
         else:
@@ -554,13 +552,6 @@ def _dynamic_cases(res: PaperResults, progress: Progress) -> None:
 # ------------------------------------------------------------------------------------ report
 def _f(v: float | None, fmt: str = ".4f") -> str:
     return "–" if v is None else format(v, fmt)
-
-
-def _pct(v: float | None, digits: int = 0) -> str:
-    if v is None:
-        return "–"
-    v = 0.0 if abs(v) < 1e-12 else v  # float noise of equal-length paths
-    return f"{100 * v:.{digits}f} %"
 
 
 def _index(summary: Sequence[dict[str, Any]]) -> dict[tuple[str, str], dict[str, Any]]:
@@ -610,7 +601,7 @@ def claims(summary: Sequence[dict[str, Any]], maps: Sequence[str]) -> dict[str, 
         lines.append(
             f"{m}: the best-so-far length of IACA-ADPA last improved at iteration "
             f"{_f(conv, '.1f')} on average ({when} the paper's 20-40 range); "
-            f"{_pct(hit)} of the runs ended on the A* optimum, mean gap {_pct(s['mean_gap'], 2)}."
+            f"{pct(hit)} of the runs ended on the A* optimum, mean gap {pct(s['mean_gap'], 2)}."
         )
     lines.append(
         "Verdict (counted as holding where IACA-ADPA's mean convergence iteration is at most 40 "
@@ -645,7 +636,7 @@ def claims(summary: Sequence[dict[str, Any]], maps: Sequence[str]) -> dict[str, 
     versus("optimal_hit_rate", "Higher success rate",
            "Paper: IACA-ADPA has 'a higher success rate in searching for the optimal value' than "
            "TACA and IACA (success = the run ends on the optimum, SPEC 9 (a)).",
-           lambda a, b: a > b + 1e-9, "higher than", "lower than", lambda v: _pct(v) + " hits")
+           lambda a, b: a > b + 1e-9, "higher than", "lower than", lambda v: pct(v) + " hits")
     versus("std_length", "Stability",
            "Paper: IACA-ADPA 'is relatively stable' compared with TACA and IACA (measured here as "
            "the standard deviation of the final length over the runs).",
@@ -662,10 +653,10 @@ def _target_lines(summary: Sequence[dict[str, Any]], maps: Sequence[str]) -> lis
         if s is None:
             continue
         checks = [
-            (s["optimal_hit_rate"] >= TARGET_HIT, f"hit rate {_pct(s['optimal_hit_rate'])} "
-             f"(target >= {_pct(TARGET_HIT)})"),
+            (s["optimal_hit_rate"] >= TARGET_HIT, f"hit rate {pct(s['optimal_hit_rate'])} "
+             f"(target >= {pct(TARGET_HIT)})"),
             (s["mean_gap"] is not None and s["mean_gap"] < TARGET_GAP,
-             f"mean gap {_pct(s['mean_gap'], 3)} (target < {_pct(TARGET_GAP, 1)})"),
+             f"mean gap {pct(s['mean_gap'], 3)} (target < {pct(TARGET_GAP, 1)})"),
             (s["mean_runtime_s"] is not None and s["mean_runtime_s"] < TARGET_RUNTIME_S,
              f"run time {_f(1000 * s['mean_runtime_s'], '.1f')} ms (target < "
              f"{1000 * TARGET_RUNTIME_S:.0f} ms)"),
@@ -687,9 +678,9 @@ def _summary_table(summary: Sequence[dict[str, Any]], key: str = "algorithm") ->
         lines.append(
             f"| {s[key]} | {s['solved']}/{s['runs']} | {_f(s['best_length'])} | "
             f"{_f(s['mean_length'])} ± {_f(s['std_length'], '.3f')} | {_f(s['median_length'])} | "
-            f"{_pct(s['optimal_hit_rate'])} | {_pct(s['mean_gap'], 2)} | "
+            f"{pct(s['optimal_hit_rate'])} | {pct(s['mean_gap'], 2)} | "
             f"{_f(s['mean_turns'], '.1f')} | {_f(s['mean_convergence_iteration'], '.1f')} | "
-            f"{_pct(s['mean_arrival_rate'])} | "
+            f"{pct(s['mean_arrival_rate'])} | "
             f"{_f(None if s['mean_runtime_s'] is None else 1000 * s['mean_runtime_s'], '.1f')} ms |"
         )
     return lines
@@ -702,7 +693,7 @@ def _ablation_lines(res: PaperResults) -> list[str]:
     for s in res.ablation_summary:
         lines.append(
             f"| {s['map']} | `{s['variant']}` | {desc.get(s['variant'], '')} | "
-            f"{_pct(s['optimal_hit_rate'])} | {_pct(s['mean_gap'], 2)} | "
+            f"{pct(s['optimal_hit_rate'])} | {pct(s['mean_gap'], 2)} | "
             f"{_f(s['mean_convergence_iteration'], '.1f')} | {_f(s['mean_turns'], '.1f')} | "
             f"{_f(None if s['mean_runtime_s'] is None else 1000 * s['mean_runtime_s'], '.1f')} ms |"
         )
@@ -727,13 +718,13 @@ def _ablation_lines(res: PaperResults) -> list[str]:
             worst = max(others, key=delta)
             best = min(others, key=delta)
             loss = (f"the largest loss comes from `{worst['variant']}` (gap "
-                    f"{_pct(worst['mean_gap'], 2)}, hits {_pct(worst['optimal_hit_rate'])})"
+                    f"{pct(worst['mean_gap'], 2)}, hits {pct(worst['optimal_hit_rate'])})"
                     if delta(worst) > 1e-12 else "no single switch makes the mean gap worse")
-            gain = (f"the largest gain from `{best['variant']}` (gap {_pct(best['mean_gap'], 2)}, "
-                    f"hits {_pct(best['optimal_hit_rate'])})"
+            gain = (f"the largest gain from `{best['variant']}` (gap {pct(best['mean_gap'], 2)}, "
+                    f"hits {pct(best['optimal_hit_rate'])})"
                     if delta(best) < -1e-12 else "no single switch makes it better")
-            lines.append(f"- {m}, {fam} (mean gap {_pct(ref['mean_gap'], 2)}, hits "
-                         f"{_pct(ref['optimal_hit_rate'])}): {loss}; {gain}.")
+            lines.append(f"- {m}, {fam} (mean gap {pct(ref['mean_gap'], 2)}, hits "
+                         f"{pct(ref['optimal_hit_rate'])}): {loss}; {gain}.")
     return lines
 
 
@@ -755,7 +746,7 @@ def write_report(res: PaperResults, figure_notes: Sequence[str] = (),
         f"{'allowed' if grid.corner_cutting else 'forbidden'}.",
         f"- {cfg.runs} runs per (map, algorithm), seeds 0..{cfg.runs - 1}"
         f"{' (--quick)' if cfg.quick else ''}; maps: {', '.join(maps)}.",
-        "- Optimal-hit rate: the final length is within 1e-9 of the A* optimum (SPEC 9 (a)); "
+        "- Optimal-hit rate: the final length is within 1e-6 of the A* optimum (SPEC 9 (a)); "
         "lengths, turns and I_conv are averaged over solved runs; std is the sample standard "
         "deviation; I_conv = first iteration whose best-so-far equals the final one.",
         f"- Wall time of the runs: {res.wall_s:.1f} s with {cfg.workers} worker(s); run times "
