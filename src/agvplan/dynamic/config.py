@@ -5,8 +5,8 @@
 ``agvplan simulate --set window.radius=4`` (the PSO local planner's options as ``pso.*``).
 
 >>> cfg = WindowConfig(radius=4)
->>> cfg.resolved_horizon, cfg.resolved_side_wait_limit
-(4, 8)
+>>> cfg.resolved_horizon, cfg.resolved_side_wait_limit, cfg.resolved_safety_memory
+(4, 8, 4)
 >>> window_config({"window": {"horizon": 2}}).horizon
 2
 """
@@ -42,11 +42,23 @@ class WindowConfig(Options):
     pass_first: bool = Field(
         True, description="[R] do not wait for an obstacle predicted to stop on the route; "
         "pass its stop cell first")
+    safety_field: bool = Field(
+        True, description="[R] keep a protective field around moving obstacles: never enter a "
+        "cell one occupies or can reach in one step; off: the paper's literal window")
+    safety_memory: int | None = Field(
+        None, ge=0, le=1000,
+        description="[R] steps an obstacle keeps its field after it was last seen moving "
+        "(default: R)")
 
     @property
     def resolved_horizon(self) -> int:
         """H, with its default R."""
         return self.radius if self.horizon is None else self.horizon
+
+    @property
+    def resolved_safety_memory(self) -> int:
+        """The protective field's memory, with its default R."""
+        return self.radius if self.safety_memory is None else self.safety_memory
 
     @property
     def resolved_side_wait_limit(self) -> int:

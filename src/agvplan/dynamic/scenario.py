@@ -10,7 +10,7 @@ Example::
     agv: {start: [0, 1], goal: [18, 19]}
     planner: {algorithm: iaca-adpa, seed: 0, params: {ants: 30, iterations: 30}, replan: planner}
     window: {radius: 3, horizon: 3, side_wait_limit: 6, cautious: true, defer_unknown: true,
-             pass_first: true}
+             pass_first: true, safety_field: true}
     pso: {particles: 30, iterations: 50}
     obstacles:
       - {id: forklift, start: [10, 3], velocity: [0, 1], appear: 2}

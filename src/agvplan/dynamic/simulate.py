@@ -196,7 +196,8 @@ def simulate(
     obstacles : sequence of Obstacle
     window : WindowConfig, optional
         Scroll-window settings (radius, horizon, side_wait_limit, pso, cautious, defer_unknown,
-        pass_first); ``**window_options`` override single fields (``radius=4``).
+        pass_first, safety_field, safety_memory); ``**window_options`` override single fields
+        (``radius=4``).
     algorithm, planner_params, planner_seed
         Global planner for P (and for re-planning unless ``replan="astar"``).
     replan : {"planner", "astar"}
@@ -236,6 +237,7 @@ def simulate(
             "planner_seed": planner_seed, "replan": replan, "seed": seed, "radius": cfg.radius,
             "horizon": cfg.resolved_horizon, "cautious": cfg.cautious,
             "defer_unknown": cfg.defer_unknown, "pass_first": cfg.pass_first,
+            "safety_field": cfg.safety_field, "safety_memory": cfg.safety_memory,
             **(scenario_info or {})}
     if P is None:
         info["global_path"] = None
@@ -340,6 +342,8 @@ def _sim_metrics(run: _Run, reached: bool, global_length: float,
         "block_bypass": counts["block_bypass"],
         "global_replans": counts["global_replan"],
         "step_asides": counts["step_aside"],
+        "field_waits": counts["field_wait"],
+        "field_steps": counts["field_step"],
         "collisions": len(run.collision_log),
         "collision_log": run.collision_log,
         "decision_ms_median": med_ms(all_dt),

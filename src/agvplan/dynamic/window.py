@@ -23,12 +23,14 @@ import numpy as np
 from agvplan.conflicts import move_conflict
 from agvplan.dynamic.config import WindowConfig
 from agvplan.dynamic.obstacles import constant_velocity_track
+from agvplan.dynamic.safety import SIGHTING_HOLD, FieldObstacle, can_escape, move_risk, reach
 from agvplan.grid import GridMap
 from agvplan.options import build_options
 from agvplan.planners.pso import SwarmPlanner
 
 __all__ = [
     "EVENT_KINDS",
+    "FIELD_EVENT_KINDS",
     "Decision",
     "Estimate",
     "ScrollWindow",
@@ -41,7 +43,10 @@ __all__ = [
 Cell = tuple[int, int]
 
 #: Event kinds of the decision log (issue 4, item 6).
-EVENT_KINDS = ("wait", "side_wait", "local_replan", "block_bypass", "global_replan", "step_aside")
+EVENT_KINDS = ("wait", "side_wait", "local_replan", "block_bypass", "global_replan", "step_aside",
+               "field_wait", "field_step")
+#: The event kinds of the protective field (issue 12): a stay or a step instead of the plan.
+FIELD_EVENT_KINDS = ("field_wait", "field_step")
 
 
 def in_window(center: Cell, cell: Cell, radius: int) -> bool:
@@ -154,9 +159,11 @@ class ScrollWindow:
         Static map and move model.
     goal : (x, y)
     config : WindowConfig, optional
-        Radius R, horizon H, side-wait limit, PSO parameters, ``cautious``, ``defer_unknown``
-        and ``pass_first`` (see :class:`~agvplan.dynamic.config.WindowConfig`); ``**options``
-        override single fields (``radius=4``).
+        Radius R, horizon H, side-wait limit, PSO parameters, ``cautious``, ``defer_unknown``,
+        ``pass_first``, ``safety_field`` and ``safety_memory`` (see
+        :class:`~agvplan.dynamic.config.WindowConfig`); ``**options`` override single fields
+        (``radius=4``). With ``safety_field`` (default) the AGV keeps a protective field around
+        moving obstacles (issue 12; :mod:`.safety`); ``False`` is the paper's literal window.
     replan : callable ``(cell, blocked) -> path or None``
         Global re-planner from ``cell`` to the goal on the map with ``blocked`` cells added.
     rng : numpy.random.Generator
@@ -183,6 +190,12 @@ class ScrollWindow:
         self.cautious = cfg.cautious
         self.defer_unknown = cfg.defer_unknown
         self.pass_first = cfg.pass_first
+        self.safety_field = cfg.safety_field
+        self.safety_memory = cfg.resolved_safety_memory
+        self._moved: dict[str, int] = {}  # obstacle id -> last step it was seen moving
+        self._sighted: dict[str, int] = {}  # obstacle id -> step of its (re)sighting
+        self._move_cache: dict[Cell, list[Cell]] = {}
+        self._reach_cache: dict[Cell, tuple[Cell, ...]] = {}
         self.replan = replan
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self._last: dict[str, tuple[int, Cell]] = {}
@@ -204,8 +217,11 @@ class ScrollWindow:
             if prev is not None and prev[0] == t - 1:
                 v = (cell[0] - prev[1][0], cell[1] - prev[1][1])
                 known = True
+                if v != (0, 0):
+                    self._moved[oid] = t
             else:
                 v, known = (0, 0), False
+                self._sighted[oid] = t
             self._last[oid] = (t, cell)
             track = constant_velocity_track(self.grid, cell, v, self.track_len)
             out.append(Estimate(oid, cell, v, known, track))
@@ -219,15 +235,18 @@ class ScrollWindow:
                 max(0, agv[1] - r), min(self.grid.height - 1, agv[1] + r))
 
     # ------------------------------------------------------------------ safety
-    def _survival(self, agv: Cell, est: Sequence[Estimate]) -> dict[Cell, int]:
+    def _survival(self, agv: Cell, est: Sequence[Estimate],
+                  horizon: int | None = None) -> dict[Cell, int]:
         """For each first move ``agv -> c`` (wait included) that is conflict-free at ``h = 1``,
-        the number of steps (up to H) the AGV can then stay conflict-free (space-time DP)."""
-        H = max(1, self.horizon)
+        the number of steps (up to ``horizon``, default H) the AGV can then stay conflict-free
+        (space-time DP over the cells within ``min(horizon, R)`` of the AGV)."""
+        H = max(1, self.horizon if horizon is None else horizon)
         g = self.grid
         x0, y0 = agv
-        region = [(x, y) for x in range(x0 - H, x0 + H + 1) for y in range(y0 - H, y0 + H + 1)
+        r = min(H, max(1, self.radius))
+        region = [(x, y) for x in range(x0 - r, x0 + r + 1) for y in range(y0 - r, y0 + r + 1)
                   if g.is_free(x, y)]
-        moves = {c: [c] + [(nx, ny) for nx, ny, _ in g.neighbors(*c)] for c in region}
+        moves = {c: self._moves(c) for c in region}
 
         def vertex_ok(c: Cell, h: int) -> bool:
             return all(_at(e.track, h) != c for e in est)
@@ -326,11 +345,17 @@ class ScrollWindow:
                positions: dict[str, Cell | None]) -> Decision:
         """One step of SPEC 7.1: returns the next cell, the updated plan and the events.
 
-        ``route`` is the current plan with ``route[0] == agv``.
+        ``route`` is the current plan with ``route[0] == agv``. With ``safety_field`` the
+        chosen move then passes the protective field (:meth:`_guard`).
         """
         est = self.sense(t, agv, positions)
         if len(route) < 2:
             route = [agv, agv]
+        dec = self._chain(t, agv, route, est)
+        return self._guard(t, agv, dec, est) if self.safety_field else dec
+
+    def _chain(self, t: int, agv: Cell, route: list[Cell], est: Sequence[Estimate]) -> Decision:
+        """The decision chain of SPEC 7.3 on the sensed estimates."""
         hit = first_conflict(route, est, self.horizon, self.cautious)
         if hit is None:
             self._side_waits = 0
@@ -362,6 +387,82 @@ class ScrollWindow:
         self._side_waits = 0
         dec = self._head_on(t, agv, route, h, gc, est, info)
         return self._make_safe(t, agv, dec, est)
+
+    # ------------------------------------------------------------------ protective field
+    def field_obstacles(self, t: int, est: Sequence[Estimate]) -> list[FieldObstacle]:
+        """The sensed obstacles that keep a protective field at step ``t`` (:mod:`.safety`):
+        velocity unknown, seen moving within the last ``safety_memory`` steps, or sighted
+        at most :data:`~agvplan.dynamic.safety.SIGHTING_HOLD` steps ago."""
+        out = []
+        hold = min(SIGHTING_HOLD, self.safety_memory)
+        for e in est:
+            moved = self._moved.get(e.id, -(10**9))
+            sighted = self._sighted.get(e.id, -(10**9))
+            if e.known and t - moved > self.safety_memory and t - sighted > hold:
+                continue
+            likely = _at(e.track, 1) if e.known else None
+            out.append(FieldObstacle(e.cell, likely, self._reach(e.cell)))
+        return out
+
+    def _guard(self, t: int, agv: Cell, dec: Decision, est: Sequence[Estimate]) -> Decision:
+        """Keep the chosen move out of the protective field (issue 12): a move (or a stay)
+        that a moving obstacle can meet next step, or after which the AGV could be cornered
+        (:func:`~agvplan.dynamic.safety.can_escape`), is replaced by the move of least risk,
+        ties broken by the steps it stays clear of the predicted tracks (up to 2H), the escape,
+        then the planned cell, then a stay, then the distance to the plan's next cell."""
+        obs = self.field_obstacles(t, est)
+        if not obs:
+            return dec
+        def escape(c: Cell) -> bool:
+            return can_escape(c, self._moves(c), obs, self._reach)
+
+        if move_risk(agv, dec.next_cell, obs) == 0.0 and escape(dec.next_cell):
+            return dec
+        plan = list(dec.route) if dec.next_cell == agv else [agv] + list(dec.route)
+        target = next((c for c in plan if c != agv), self.goal)
+        surv = self._survival(agv, est, 2 * max(1, self.horizon))
+
+        def key(c: Cell) -> tuple:
+            risk = move_risk(agv, c, obs) + (0.0 if c in surv else 1.0)
+            d = max(abs(c[0] - target[0]), abs(c[1] - target[1]))
+            return (round(risk, 9), -surv.get(c, -1), not escape(c), c != dec.next_cell,
+                    c != agv, d, c)
+
+        best = min(self._moves(agv), key=key)
+        if best == dec.next_cell:
+            return dec
+        detail = {"instead_of": dec.label, "planned": list(dec.next_cell),
+                  "risk_planned": round(move_risk(agv, dec.next_cell, obs), 4),
+                  "risk": round(move_risk(agv, best, obs), 4)}
+        if best == agv:
+            kind, route = "field_wait", plan
+        else:
+            kind, detail["to"] = "field_step", list(best)
+            rest = plan[1:]
+            if rest and rest[0] == best:
+                route = rest
+            elif rest and self.grid.move_legal(best, rest[0]):
+                route = [best] + rest
+            else:
+                route = [best] + plan
+        return Decision(best, route, kind, dec.events + [{"t": t, "kind": kind, "detail": detail}],
+                        used_pso=dec.used_pso, replanned=dec.replanned)
+
+    def _moves(self, cell: Cell) -> list[Cell]:
+        """The AGV's cells one step after ``cell``: a stay and every legal move (cached)."""
+        out = self._move_cache.get(cell)
+        if out is None:
+            out = [cell] + [(x, y) for x, y, _ in self.grid.neighbors(*cell)]
+            self._move_cache[cell] = out
+        return out
+
+    def _reach(self, cell: Cell) -> tuple[Cell, ...]:
+        """Where an obstacle at ``cell`` can be one step later (cached :func:`.safety.reach`)."""
+        out = self._reach_cache.get(cell)
+        if out is None:
+            out = tuple(reach(self.grid, cell))
+            self._reach_cache[cell] = out
+        return out
 
     @staticmethod
     def _parks_on(e: Estimate, route: Sequence[Cell]) -> Cell | None:

@@ -43,7 +43,7 @@ from agvplan import metrics
 from agvplan.conflicts import crosses, is_diagonal, other_diagonal
 from agvplan.dynamic.config import WindowConfig, window_config
 from agvplan.dynamic.simulate import HeldCellsGrid, global_plan
-from agvplan.dynamic.window import EVENT_KINDS, ScrollWindow
+from agvplan.dynamic.window import EVENT_KINDS, FIELD_EVENT_KINDS, ScrollWindow
 from agvplan.fleet.schedule import FleetResult
 from agvplan.options import Options, build_options
 from agvplan.planners.astar import astar
@@ -107,8 +107,9 @@ class ExecutionConfig(Options):
     stall_limit: int | None = Field(
         None, ge=1, description="steps without progress before the run is reported as "
         "deadlocked (window mode; default: 4R + 2/3 horizon + 20)")
-    window: WindowConfig = Field(WindowConfig(),
-                                 description="scroll-window settings (section window.*)")
+    window: WindowConfig = Field(
+        WindowConfig(), description="scroll-window settings (section window.*; "
+        "safety_field is not used: the safety check keeps the AGVs apart)")
 
     @field_validator("replan")
     @classmethod
@@ -631,8 +632,10 @@ class _WindowRun:
         self.hold = [0] * n
         fleet.finish = [-1] * n
         self.arrivals: list[list[int]] = [[] for _ in range(n)]
+        # the safety commit keeps the AGVs apart: no protective field around them (issue 12)
+        window = cfg.window.model_copy(update={"safety_field": False})
         self.windows = [
-            ScrollWindow(self.grid, self.leg_goal(i), cfg.window, rng=self.rng,
+            ScrollWindow(self.grid, self.leg_goal(i), window, rng=self.rng,
                          replan=_make_replanner(self.grid, lambda i=i: self.leg_goal(i),
                                                 cfg.replan, self.rng))
             for i in range(n)]
@@ -870,7 +873,8 @@ def _execute_window(
     m.update({
         "makespan_delay": metrics.makespan(fleet.finish) - planned_ms if all(done) else None,
         "injected_delays": run.counts["delays"],
-        "events": {k: sum(1 for e in run.events if e["kind"] == k) for k in EVENT_KINDS},
+        "events": {k: sum(1 for e in run.events if e["kind"] == k) for k in EVENT_KINDS
+                   if k not in FIELD_EVENT_KINDS},  # the windows keep no protective field
         "safety_waits": run.counts["safety_waits"],
         "vehicle_step_asides": run.counts["vehicle_asides"],
         "yields": run.counts["yields"],
