@@ -24,8 +24,8 @@ def option_records() -> dict[str, type[BaseModel]]:
 
     Each is taken by the API, by the YAML section of that name and by ``--set SECTION.NAME=VALUE``.
 
-    >>> sorted(option_records())[:2]
-    ['execution', 'pso']
+    >>> sorted(option_records())
+    ['execution', 'fleet', 'pso', 'window']
     """
     return {
         "window": WindowConfig,
