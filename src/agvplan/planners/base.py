@@ -21,7 +21,7 @@ from pydantic import BaseModel, ValidationError
 from agvplan import metrics
 from agvplan.errors import InputError
 from agvplan.grid import GridMap
-from agvplan.options import Options
+from agvplan.options import Options, describe_options
 from agvplan.planners.shortest import shortest_length
 from agvplan.result import PlanResult, SearchRecord, Status
 
@@ -101,17 +101,7 @@ class Planner:
     def describe(cls) -> dict[str, Any]:
         """Name, one-line description and parameters (name, default, type, help)."""
         doc = (cls.__doc__ or "").strip().splitlines()
-        params = []
-        for pname, f in cls.Params.model_fields.items():
-            ann = f.annotation
-            params.append(
-                {
-                    "name": pname,
-                    "default": f.default,
-                    "type": getattr(ann, "__name__", str(ann)).replace("typing.", ""),
-                    "help": f.description or "",
-                }
-            )
+        params = describe_options(cls.Params)
         return {"name": cls.name, "description": doc[0] if doc else "", "params": params}
 
     def plan(
