@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 import agvplan
+from cli_run import command_tree
 from cli_run import run_cli as run
 
 SQRT2 = math.sqrt(2.0)
@@ -559,20 +560,7 @@ def test_demo(tmp_path, capsys):
 
 
 def _command_paths() -> list[list[str]]:
-    import typer
-
-    from agvplan.cli import app
-
-    paths: list[list[str]] = []
-
-    def walk(cmd, prefix: list[str]) -> None:  # duck-typed: typer may vendor its own click
-        paths.append(prefix)
-        if isinstance(getattr(cmd, "commands", None), dict):
-            for name, sub in cmd.commands.items():
-                walk(sub, [*prefix, name])
-
-    walk(typer.main.get_command(app), [])
-    return paths
+    return [list(path) for path in command_tree()]
 
 
 def test_help_of_every_command(capsys):

@@ -228,8 +228,8 @@ def demo_command(
     gif: Annotated[
         bool,
         typer.Option("--gif/--no-gif",
-                     help="With --terminal: also write fleet.gif, the executed schedule "
-                     "(as `agvplan terminal --gif` writes schedule.gif into its folder)."),
+                     help="With --terminal: also write OUT/fleet.gif, the executed schedule "
+                     "step by step."),
     ] = True,
 ) -> None:
     """Plan the paper's scenario with every algorithm, then run a small container terminal.

@@ -19,7 +19,7 @@ from agvplan.errors import InputError
 
 __all__ = ["register"]
 
-scenarios_app = typer.Typer(help="Dynamic-obstacle scenario files (SPEC 7.5).",
+scenarios_app = typer.Typer(help="Moving-obstacle scenario files: head-on, side, unreachable-target and random crossings.",
                             no_args_is_help=True)
 
 
@@ -47,14 +47,18 @@ def _why_not(res: Any, grid: Any) -> str:
 def simulate_command(
     scenarios: Annotated[list[Path], typer.Argument(help="Scenario YAML files.")],
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("runs"),
-    gif: Annotated[bool, typer.Option("--gif", help="Also write animation.gif.")] = False,
+    gif: Annotated[bool, typer.Option(
+        "--gif/--no-gif", help="Also write OUT/NAME/animation.gif, the run step by step, "
+        "next to each scenario's trajectory.json.")] = False,
     seed: Annotated[int | None, typer.Option("--seed", min=0,
                                              help="Run seed (overrides the file's seed).")] = None,
     sets: Annotated[list[str] | None, typer.Option(
         "--set", help="Override a window or PSO option, SECTION.NAME=VALUE "
         "(window.radius=4, pso.particles=20; see agvplan algos).")] = None,
 ) -> None:
-    """Simulate AGVs among moving obstacles (scroll window + PSO, SPEC 7)."""
+    """Simulate AGVs among moving obstacles (scroll window + PSO local re-planning).
+
+    Writes OUT/NAME/trajectory.json per scenario (and animation.gif with --gif)."""
     from agvplan.dynamic.config import window_config
     from agvplan.dynamic.scenario import load_scenario
     from agvplan.options import parse_assignments
@@ -113,7 +117,8 @@ def generate_command(
     radius: Annotated[int, typer.Option("--radius", min=1, max=50,
                                         help="Window radius R.")] = 3,
 ) -> None:
-    """Write scenario files built as in SPEC 7.5 (relative to the AGV's global path)."""
+    """Write scenario files whose obstacles meet the AGV on its global path (head-on, from the
+    side, blocking its local target) or cross at random."""
     from agvplan.api import builtin_maps
     from agvplan.dynamic.generate import KINDS, generate_scenarios
     from agvplan.dynamic.scenario import dump_scenario

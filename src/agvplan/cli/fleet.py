@@ -192,14 +192,17 @@ def fleet_command(
     ] = None,
     restarts: Annotated[int | None, typer.Option(help="extra passes with random priorities")] = None,
     reserve_starts: Annotated[
-        bool | None, typer.Option(help="reserve unplanned AGVs' starts for ever (SPEC 8.3)")
+        bool | None, typer.Option(help="treat the start cells of AGVs not yet planned as walls (prioritized planning)")
     ] = None,
     connectivity: Annotated[
         int | None, typer.Option(help="4 or 8 (default: 4 for scens, the YAML's value)")
     ] = None,
     seed: Annotated[int | None, typer.Option(help="seed of the run")] = None,
-    json_out: Annotated[Path | None, typer.Option("--json", help="schedule JSON output")] = None,
-    gif: Annotated[Path | None, typer.Option("--gif", help="animated GIF output")] = None,
+    json_out: Annotated[Path | None, typer.Option(
+        "--json", metavar="FILE", help="write the schedule to FILE (.json)")] = None,
+    gif: Annotated[Path | None, typer.Option(
+        "--gif", metavar="FILE", help="write the schedule step by step to FILE (.gif), as "
+        "executed with --execute")] = None,
     execute: Annotated[bool, typer.Option("--execute", help="run the schedule")] = False,
     delay_prob: Annotated[float, typer.Option(help="random delay probability (--execute)")] = 0.0,
     local: Annotated[
@@ -282,7 +285,9 @@ def terminal_command(
     ] = None,
     connectivity: Annotated[int, typer.Option(help="4 or 8")] = 8,
     seed: Annotated[int, typer.Option(help="seed of the task generator and planner")] = 0,
-    gif: Annotated[bool, typer.Option(help="also write schedule.gif")] = False,
+    gif: Annotated[bool, typer.Option(
+        "--gif/--no-gif", help="also write OUT/schedule.gif, the schedule step by step "
+        "(--lifelong: OUT/terminal.gif, the best fleet size's run)")] = False,
     lifelong: Annotated[bool, typer.Option("--lifelong", help="run the terminal for --hours")] = False,
     hours: Annotated[float, typer.Option("--hours", help="--lifelong: simulated hours")] = 1.0,
     seeds: Annotated[int, typer.Option("--seeds", help="--lifelong: seeds per fleet size")] = 20,
