@@ -1,6 +1,7 @@
-# Moving-obstacle sweep (kind: dynamic): the scroll window with PSO local re-planning (SPEC 7,
-# issue 4) on 25 generated scenarios of each SPEC 7.5 kind on the classic 20x20 map, plus the
-# hand-written example scenarios, under three global planners and three run seeds.
+# Moving-obstacle sweep (kind: dynamic): the scroll window with PSO local re-planning on 25
+# generated scenarios of each kind (head-on, side, unreachable target, random) on the classic
+# 20x20 map, plus the hand-written example scenarios, under three global planners and three run
+# seeds.
 #
 #   agvplan bench benchmarks/specs/dynamic.yaml --out out/dynamic --workers 2
 #   agvplan report out/dynamic                # per planner: reached, collision-free, extra length
@@ -11,7 +12,7 @@
 # global planner (and re-planner), `seeds` is the simulation's run seed (PSO, re-planning).
 # The trajectory.json document of every run is kept in the store (column `trajectory`).
 name: dynamic
-description: SPEC 7.5 head-on / side / unreachable / random scenarios on the classic map
+description: head-on / side / unreachable / random scenarios on the classic map
 kind: dynamic
 scenarios:
   - generate: {kind: head-on, count: 25, seed: 0, map: builtin:classic}

@@ -1,8 +1,8 @@
 # Quick sweep used by the tests and as a smoke run: >= 100 runs, 20-60 s with two workers.
 #
 # Paths: ${AGVPLAN_SHARED_DATA} is the shared data directory; when the variable is unset it
-# defaults to the first shared/data directory above this file (/work/shared/data for a checkout
-# at /work/main). Relative paths are relative to this file; builtin:NAME is a shipped 20x20 map.
+# defaults to the first shared/data directory above this file (../shared/data beside the
+# checkout). Relative paths are relative to this file; builtin:NAME is a shipped 20x20 map.
 #
 #   agvplan bench benchmarks/specs/quick.yaml --out out/quick --workers 2
 #   agvplan report out/quick

@@ -286,9 +286,9 @@ def _plan_sections(s: Summary, plots: dict[str, str]) -> list[str]:
     """The single-AGV (and fleet) part of the report."""
     lines = [
         "",
-        "Success = status `solved`; optimal = length within 1e-6 of the A* optimum (same move model, "
-        "SPEC 9 (a)); gap = length / optimum - 1 over solved runs (mean ± std, median); "
-        "I_conv = first iteration reaching the final best (SPEC 9).",
+        "Success = status `solved`; optimal = length within 1e-6 of the A* optimum (same move model); "
+        "gap = length / optimum - 1 over solved runs (mean ± std, median); "
+        "I_conv = first iteration reaching the final best.",
         "",
         "## Per algorithm and map",
         "",
@@ -348,7 +348,7 @@ def _dynamic_section(s: Summary) -> list[str]:
         "within T_max; collision-free = no actual collision (vertex, swap, diagonal crossing); "
         "extra length = executed length - global path length over reached runs; decision time = "
         "wall-clock time of one scroll-window decision (mean of the runs' means, median of the "
-        "runs' medians); counts are means per run (SPEC 7, issue 4).",
+        "runs' medians); counts are means per run.",
         "",
         "| planner | scenarios | runs | reached | collision-free | reached & collision-free "
         "| extra length mean ± std | extra length median | waits | local re-plans "

@@ -1,7 +1,7 @@
 """Experiment specs: a YAML file -> a validated, fully expanded list of runs with stable keys.
 
 A spec names maps, start-goal pairs, algorithms with parameter grids, seeds and a per-run time
-limit (issue 6). :func:`load_spec` validates everything (maps load, pairs are legal, every
+limit. :func:`load_spec` validates everything (maps load, pairs are legal, every
 algorithm/parameter combination instantiates) *before* any run starts; a problem raises
 :class:`~agvplan.errors.InputError` whose message starts with the spec file and the field, e.g.
 ``quick.yaml: algorithms[1].params: unknown parameter 'antz' for algorithm 'taca'``.
@@ -10,8 +10,8 @@ Paths
 -----
 Relative paths are relative to the spec file. ``${VAR}`` is replaced by the environment variable
 ``VAR``; ``${AGVPLAN_SHARED_DATA}``, when unset, defaults to the first ``shared/data`` directory
-found in an ancestor of the spec file's directory (``/work/shared/data`` for the specs in
-``benchmarks/specs/`` of a checkout at ``/work/main``). ``builtin:NAME`` is a shipped 20x20 map.
+found in an ancestor of the spec file's directory (``shared/data`` beside the checkout for the
+specs in ``benchmarks/specs/``). ``builtin:NAME`` is a shipped 20x20 map.
 
 Example
 -------
@@ -47,7 +47,7 @@ A moving-obstacle sweep (``kind: dynamic``; :func:`agvplan.dynamic.simulate` per
 
     kind: dynamic
     scenarios:
-      - scenarios/*.yaml                    # scenario files (issue 4), relative to this spec
+      - scenarios/*.yaml                    # scenario files, relative to this spec
       - generate: {kind: head-on, count: 25, seed: 0, map: builtin:classic}
       - generate: {kind: random, count: 25, seed: 1, map: maps/warehouse.map, radius: 3}
     algorithms:                             # optional: override each scenario's global planner

@@ -41,7 +41,7 @@ def paper_command(
     quick: Annotated[bool, typer.Option(
         "--quick", help="3 runs on classic and concave_trap, ablation 3 runs on classic")] = False,
     scale: Annotated[bool, typer.Option(
-        "--scale", help="also run the colonies on larger MovingAI maps (issue 3 point 4)")] = False,
+        "--scale", help="also run the colonies on larger MovingAI maps (report section 'Larger maps')")] = False,
     workers: Annotated[int | None, typer.Option(
         "--workers", help="worker processes (default min(2, cores)); results do not depend on it")] = None,
     no_ablation: Annotated[bool, typer.Option(
@@ -49,7 +49,8 @@ def paper_command(
     scale_time_limit: Annotated[float, typer.Option(
         "--scale-time-limit", help="seconds per run in --scale")] = 2.0,
 ) -> None:
-    """Run the paper's experiments (SPEC 3 protocol) and write CSVs, report.md and figures."""
+    """Run the paper's experiments (100 ants, 150 iterations, Q = 1, Theta = 10) and write CSVs,
+    report.md and figures."""
     from rich.console import Console
     from rich.progress import (
         BarColumn,

@@ -25,9 +25,12 @@ __all__ = ["WindowConfig", "window_config"]
 
 
 class WindowConfig(Options):
-    """Scroll-window settings (SPEC 7.1-7.3); ``[R]`` marks a rule beyond the SPEC."""
+    """Scroll-window settings; [R] marks a rule added beyond the paper.
 
-    radius: int = Field(3, ge=1, le=50, description="window radius R (Chebyshev, SPEC 7.1)")
+    SPEC 7.1-7.3.
+    """
+
+    radius: int = Field(3, ge=1, le=50, description="window radius R (Chebyshev distance)")
     horizon: int | None = Field(None, ge=1, le=100,
                                 description="prediction horizon H (default: R)")
     side_wait_limit: int | None = Field(

@@ -256,7 +256,7 @@ def generate_scenarios(
             continue
         out.append({
             "name": f"{kind}-{i:03d}",
-            "description": f"SPEC 7.5 {kind} scenario generated with seed {seed}",
+            "description": f"{kind} scenario generated with seed {seed}",
             **map_ref,
             "connectivity": grid.connectivity,
             "corner_cutting": grid.corner_cutting,

@@ -284,7 +284,7 @@ _ADPA_SWITCHES: dict[str, tuple[Any, str]] = {
     "adaptive_alpha": (None, "adaptive alpha (Eq. 5) {state}"),
     "adaptive_beta": (None, "adaptive beta (Eq. 6) {state}"),
     "zeta_schedule": ("constant", "adaptive zeta (Eq. 7) off: constant zeta0"),
-    "zeta_trigger": ("stagnation", "zeta schedule triggered by stagnation (SPEC 6.2 option)"),
+    "zeta_trigger": ("stagnation", "zeta schedule triggered by stagnation"),
     "rollback": (None, "dead-end rollback {state}"),
     "deadlock_scope": ("none", "no pheromone zeroing of the dead-end branch on deadlock"),
     "psi": (1.0, "gradual reduction (psi) of abandoned edges off"),
@@ -635,7 +635,7 @@ def claims(summary: Sequence[dict[str, Any]], maps: Sequence[str]) -> dict[str, 
            lambda a, b: a < b - 1e-9, "more than", "fewer than", lambda v: _f(v, ".1f") + " turns")
     versus("optimal_hit_rate", "Higher success rate",
            "Paper: IACA-ADPA has 'a higher success rate in searching for the optimal value' than "
-           "TACA and IACA (success = the run ends on the optimum, SPEC 9 (a)).",
+           "TACA and IACA (success = the run ends on the optimum).",
            lambda a, b: a > b + 1e-9, "higher than", "lower than", lambda v: pct(v) + " hits")
     versus("std_length", "Stability",
            "Paper: IACA-ADPA 'is relatively stable' compared with TACA and IACA (measured here as "
@@ -737,7 +737,7 @@ def write_report(res: PaperResults, figure_notes: Sequence[str] = (),
     lines = [
         "# agvplan paper: Liu 2021, section 6, reproduced",
         "",
-        "## Protocol (SPEC 3)",
+        "## Protocol",
         f"- {PROTOCOL['ants']} ants, {PROTOCOL['iterations']} iterations, Q = {PROTOCOL['Q']}, "
         f"Theta = {PROTOCOL['theta']} (where the algorithm has it), all other parameters at the "
         "planners' defaults (`agvplan algos`).",
@@ -746,7 +746,7 @@ def write_report(res: PaperResults, figure_notes: Sequence[str] = (),
         f"{'allowed' if grid.corner_cutting else 'forbidden'}.",
         f"- {cfg.runs} runs per (map, algorithm), seeds 0..{cfg.runs - 1}"
         f"{' (--quick)' if cfg.quick else ''}; maps: {', '.join(maps)}.",
-        "- Optimal-hit rate: the final length is within 1e-6 of the A* optimum (SPEC 9 (a)); "
+        "- Optimal-hit rate: the final length is within 1e-6 of the A* optimum; "
         "lengths, turns and I_conv are averaged over solved runs; std is the sample standard "
         "deviation; I_conv = first iteration whose best-so-far equals the final one.",
         f"- Wall time of the runs: {res.wall_s:.1f} s with {cfg.workers} worker(s); run times "
@@ -765,10 +765,10 @@ def write_report(res: PaperResults, figure_notes: Sequence[str] = (),
         lines += [f"### {title}", ""] + [f"- {c}" for c in cl] + [""]
     tl = _target_lines(res.summary, maps)
     if tl:
-        lines += [f"## The improved colony `{IMPROVED}` against the targets of issue 3", ""]
+        lines += [f"## The improved colony `{IMPROVED}` against its targets", ""]
         lines += [f"- {t}" for t in tl] + [""]
     if res.ablation_summary:
-        lines += ["## Ablation (issue 3 point 3)", "",
+        lines += ["## Ablation", "",
                   f"One component switched at a time; {res.ablation_summary[0]['runs']} runs per "
                   f"variant on {', '.join(cfg.ablation_maps)}.", ""]
         lines += _ablation_lines(res) + [""]

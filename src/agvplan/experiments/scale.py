@@ -347,7 +347,7 @@ def _breakdown(res: ScaleResults, algorithm: str) -> str:
 def scale_report_lines(res: ScaleResults) -> list[str]:
     """The report section: a table per (map, algorithm) and a plain-words breakdown analysis."""
     lines = [
-        f"{len(res.rows)} runs (SPEC 3 protocol, seed 0, time limit {res.time_limit:g} s per run); "
+        f"{len(res.rows)} runs (100 ants, 150 iterations, seed 0, time limit {res.time_limit:g} s per run); "
         "gap against the scen's optimal length (octile, no corner cutting).",
         "",
         "| map | size | free cells | algorithm | solved | optimal | mean gap | max gap | "

@@ -39,7 +39,7 @@ class FleetConfig(Options):
                               "tried (default 2 * max(width, height))")
     priority_swap: bool = Field(True, description="prioritized: retry with failed AGVs first")
     reserve_starts: bool = Field(True, description="prioritized: starts of unplanned AGVs are "
-                                 "walls (SPEC 8.3)")
+                                 "walls")
     restarts: int = Field(0, ge=0, le=100_000, description="prioritized: extra passes with "
                           "random priority orders")
     time_limit: float = Field(2.0, gt=0, le=1e6, description="seconds for the whole plan; "

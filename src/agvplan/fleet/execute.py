@@ -92,7 +92,9 @@ def _outcome(finished: bool, out_of_steps: bool) -> Status:
 
 
 class ExecutionConfig(Options):
-    """How a fleet schedule is executed (issue 5 point 5; SPEC 7 and 8.3 in window mode)."""
+    """How a fleet schedule is executed: the planned order, or every AGV's scroll window."""
+
+    # SPEC 7 and 8.3 in window mode
 
     local: Literal["order", "window"] = Field(
         "order", description="order: keep the schedule's order of cell visits; window: every "

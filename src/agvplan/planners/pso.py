@@ -301,7 +301,9 @@ def _evaluate_greedy(X, ox, oy, sx, sy, tx, ty, xlo, xhi, ylo, yhi, nbr, width, 
 
 # --------------------------------------------------------------------------- the swarm
 class PSOParams(PlannerParams):
-    """Parameters of the PSO local planner (SPEC 7.4 defaults)."""
+    """Parameters of the PSO local planner."""
+
+    # defaults as in SPEC 7.4
 
 
     particles: int = Field(30, ge=1, le=10000, description="swarm size")
@@ -309,7 +311,7 @@ class PSOParams(PlannerParams):
     waypoints: int = Field(2, ge=1, le=20, description="m, intermediate waypoints per particle")
     encoding: Literal["waypoints", "lateral"] = Field(
         "waypoints",
-        description="'waypoints': m free waypoints (SPEC 7.4); 'lateral': one lateral offset "
+        description="'waypoints': m free waypoints; 'lateral': one lateral offset "
         "per step along the dominant axis of start -> target (the column-wise grid-PSO "
         "encoding; falls back to waypoints when the target is less than 2 steps away)",
     )
@@ -637,13 +639,16 @@ class PSOGlobalParams(PSOParams):
     decoding: Literal["greedy", "line"] = Field(
         "greedy",
         description="'greedy': greedy walks over legal moves between the waypoints (misses "
-        "penalised by distance); 'line': SPEC 7.4 Bresenham lines with obstacle penalties",
+        "penalised by distance); 'line': straight (Bresenham) lines with obstacle penalties",
     )
 
 
 @register
 class PSOGlobal(Planner):
-    """PSO over waypoint-encoded paths on the whole map (SPEC 7.4 encoding, no dynamic obstacles)."""
+    """PSO over waypoint-encoded paths on the whole map (no moving obstacles).
+
+    The encoding of SPEC 7.4.
+    """
 
     name = "pso"
     Params = PSOGlobalParams

@@ -38,7 +38,7 @@ class ColonyParams(PlannerParams):
     )
     heuristic: Literal["goal", "edge"] = Field(
         "goal",
-        description="'goal': eta = 1 / distance(candidate, goal) (SPEC 2.2 default); "
+        description="'goal': eta = 1 / distance(candidate, goal) (default); "
         "'edge': the paper's literal eta = 1 / d_ij",
     )
     directed: bool = Field(False, description="deposit on i->j only (default: both directions)")
