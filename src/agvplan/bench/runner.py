@@ -114,7 +114,7 @@ def _fleet_run(
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """One :func:`agvplan.fleet.plan_fleet` run mapped onto the store's columns.
 
-    ``status`` is ``solved`` or ``failed``; ``length`` = sum of costs, ``optimal_length`` = its
+    ``status`` is the fleet's :attr:`~agvplan.fleet.FleetResult.status`; ``length`` = sum of costs, ``optimal_length`` = its
     lower bound (sum of single-AGV optima), ``gap`` = their ratio - 1, ``runtime_s`` = planning
     time, ``path`` = every AGV's timed path; the full metrics object goes to ``metrics``.
     """
@@ -125,7 +125,7 @@ def _fleet_run(
     m = result.metrics()
     soc, lb = m.get("sum_of_costs"), m.get("sum_of_costs_lower_bound")
     d = {
-        "status": "solved" if result.solved else "failed",
+        "status": result.status.value,
         "length": float(soc) if soc is not None else None,
         "optimal_length": float(lb) if lb is not None else None,
         "gap": (soc / lb - 1.0) if soc is not None and lb else None,

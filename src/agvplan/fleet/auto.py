@@ -90,13 +90,13 @@ class _Run:
                 p = paths[i][: path_cost(paths[i], int(self.goals[i])) + 1]
                 s.path = list(zip((p % g.width).tolist(), (p // g.width).tolist(), strict=True))
                 s.arrivals = [len(p) - 1]
-                s.status = "solved"
+                s.status = Status.SOLVED
             scheds.append(s)
         res = FleetResult(self.inst, self.cfg.method, scheds, self.lbs, failed_on_map=False)
         res.conflicts_resolved = {"node": 0, "swap": 0, "crossing": 0, "by_wait": 0,
                                   "by_reroute": 0}
         res.planning_time_s = self.elapsed()
-        res.status = status
+        res.outcome = status
         res.extra = {
             "first_solution_s": None if self.first_s is None else round(self.first_s, 6),
             "method_used": self.used or None,

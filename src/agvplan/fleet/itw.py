@@ -295,7 +295,7 @@ class PrioritizedPlanner:
             elif base_cells is not None:
                 chosen = self.itw_agent(res, i, spec, base_cells, base_goals, mw)
             if chosen is None:
-                sched.status = "failed"  # it stays where it is: its start, for ever
+                sched.status = Status.FAILED  # it stays where it is: its start, for ever
                 res.add(i, np.array([g.index(*spec.start)]), np.array([0]), np.array([INF]))
                 route = base_cells if base_cells is not None else self.shortest_route(spec)[0]
                 b = self.blockers_on(res, route, i)
@@ -307,7 +307,7 @@ class PrioritizedPlanner:
                 res.add(i, *_visits(cells, arr))
                 sched.path = _timeline(g, cells, arr)
                 sched.arrivals = [int(v) for v in gtimes]
-                sched.status = "solved"
+                sched.status = Status.SOLVED
                 sched.how = how
                 if naive is not None and how != "direct":
                     n_conf = sum(naive.values())
@@ -384,7 +384,7 @@ class PrioritizedPlanner:
                 arr[0] = spec.release
                 s.path = _timeline(self.grid, c, arr)
                 s.arrivals = _goal_arrivals(arr, gidx)
-                s.status = "solved"
+                s.status = Status.SOLVED
             out.append(s)
         return out
 

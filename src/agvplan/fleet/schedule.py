@@ -18,6 +18,7 @@ from typing import Any
 from agvplan.conflicts import is_diagonal, other_diagonal
 from agvplan.fleet.instance import AgentSpec, FleetInstance
 from agvplan.io.atomic import atomic_write_text
+from agvplan.metrics import makespan, sum_of_costs, sum_of_costs_lower_bound
 from agvplan.result import Status
 
 __all__ = [
@@ -46,12 +47,15 @@ class AgentSchedule:
     spec: AgentSpec
     path: list[Cell] = field(default_factory=list)
     arrivals: list[int] = field(default_factory=list)
-    status: str = "failed"
+    status: Status = Status.FAILED
     how: str = ""  # "direct", "wait", "detour", "sipp", "independent"
+
+    def __post_init__(self) -> None:
+        self.status = Status(self.status)  # a plain "solved" / "failed" is accepted too
 
     @property
     def solved(self) -> bool:
-        return self.status == "solved"
+        return self.status is Status.SOLVED
 
     @property
     def cost(self) -> int:
@@ -86,9 +90,9 @@ class FleetResult:
     #: with ``reserve_starts=False``: others may pass those starts, so a failed AGV is taken
     #: as never having entered (it waits in its depot).
     failed_on_map: bool = True
-    #: Outcome when a method decided it (``no_solution``: proven infeasible; ``timeout``);
-    #: otherwise ``solved`` or ``failed`` follow from the schedules.
-    status: Status | None = None
+    #: Outcome when a method decided it (``no_solution``: proven infeasible; ``timeout``,
+    #: ``interrupted``); ``None``: :attr:`status` follows from the schedules.
+    outcome: Status | None = None
 
     @property
     def solved(self) -> bool:
@@ -97,18 +101,23 @@ class FleetResult:
             ok = ok and sum(self.conflicts.values()) == 0
         return ok
 
+    @property
+    def status(self) -> Status:
+        """The fleet's outcome: the method's :attr:`outcome`, else ``solved`` or ``failed``."""
+        return self.outcome or (Status.SOLVED if self.solved else Status.FAILED)
+
     def metrics(self) -> dict[str, Any]:
         """The ``metrics`` object of the schedule JSON."""
         done = [a for a in self.agents if a.solved]
-        status = self.status or (Status.SOLVED if self.solved else Status.FAILED)
+        costs = [a.cost for a in done]
         m: dict[str, Any] = {
             "solved": self.solved,
-            "status": status.value,
+            "status": self.status.value,
             "n_agents": len(self.agents),
             "n_solved": len(done),
-            "makespan": max((a.cost for a in done), default=0),
-            "sum_of_costs": sum(a.cost for a in done),
-            "sum_of_costs_lower_bound": int(sum(self.lower_bounds)),
+            "makespan": makespan(costs),
+            "sum_of_costs": sum_of_costs(costs),
+            "sum_of_costs_lower_bound": sum_of_costs_lower_bound(self.lower_bounds),
             "total_wait": sum(a.waits for a in done),
             "conflicts_resolved": dict(self.conflicts_resolved),
             "planning_time_s": round(self.planning_time_s, 6),
@@ -136,7 +145,7 @@ class FleetResult:
                 d["goals"] = [list(g) for g in a.spec.goals]
                 d["arrivals"] = list(a.arrivals)
             if not a.solved:
-                d["status"] = a.status
+                d["status"] = a.status.value
             agents.append(d)
         return {
             "map": self.instance.map_path or self.instance.grid.name,

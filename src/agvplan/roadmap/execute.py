@@ -15,6 +15,7 @@ from collections.abc import Hashable, Sequence
 
 import numpy as np
 
+from agvplan.result import Status
 from agvplan.roadmap.fleet import RoadAgentPlan, RoadFleetResult
 from agvplan.roadmap.sipp import Visit
 
@@ -94,7 +95,7 @@ def execute_plan(
             ready[a] = t + served[a].get(pos[a], 0)
     stuck = [a for a in range(n) if plans[a].solved and pos[a] + 1 < len(plans[a].visits)]
     agents = [RoadAgentPlan(p.mission, done[a], durations[a], list(p.goal_visits),
-                            "solved" if p.solved and a not in stuck else "failed")
+                            Status.SOLVED if p.solved and a not in stuck else Status.FAILED)
               for a, p in enumerate(plans)]
     return RoadFleetResult(result.roadmap, agents, result.tick, result.lower_bounds, 0.0,
                            result.map_ref, method=f"{result.method}+execute", park=result.park)

@@ -27,6 +27,8 @@ import numpy as np
 
 from agvplan.errors import InputError
 from agvplan.io.atomic import atomic_write_text
+from agvplan.metrics import makespan, sum_of_costs, sum_of_costs_lower_bound
+from agvplan.result import Status
 from agvplan.roadmap.graph import Roadmap
 from agvplan.roadmap.search import INF_TICKS, TimedGraph, astar_route, ticks_to, timed_graph
 from agvplan.roadmap.sipp import NodeReservations, Visit, sipp_route
@@ -56,11 +58,14 @@ class RoadAgentPlan:
     visits: list[Visit] = field(default_factory=list)
     durations: list[int] = field(default_factory=list)
     goal_visits: list[int] = field(default_factory=list)
-    status: str = "failed"
+    status: Status = Status.FAILED
+
+    def __post_init__(self) -> None:
+        self.status = Status(self.status)  # a plain "solved" / "failed" is accepted too
 
     @property
     def solved(self) -> bool:
-        return self.status == "solved"
+        return self.status is Status.SOLVED
 
     @property
     def cost(self) -> int:
@@ -88,15 +93,16 @@ class RoadFleetResult:
 
     def metrics(self) -> dict[str, Any]:
         done = [a for a in self.agents if a.solved]
-        makespan = max((a.cost for a in done), default=0)
+        costs = [a.cost for a in done]
+        span = makespan(costs)
         return {
             "solved": self.solved,
             "n_agents": len(self.agents),
             "n_solved": len(done),
-            "makespan": makespan,
-            "makespan_s": round(makespan * self.tick, 6),
-            "sum_of_costs": sum(a.cost for a in done),
-            "sum_of_costs_lower_bound": int(sum(self.lower_bounds)),
+            "makespan": span,
+            "makespan_s": round(span * self.tick, 6),
+            "sum_of_costs": sum_of_costs(costs),
+            "sum_of_costs_lower_bound": sum_of_costs_lower_bound(self.lower_bounds),
             "total_wait": sum(a.cost - sum(a.durations) for a in done),
             "conflicts_resolved": dict.fromkeys(("node", "swap", "crossing", "by_wait", "by_reroute"), 0),
             "planning_time_s": round(self.planning_time_s, 6),
@@ -117,7 +123,7 @@ class RoadFleetResult:
                 d["goals"] = list(m.goals)
                 d["arrivals"] = [a.visits[k].arrive for k in a.goal_visits]
             if not a.solved:
-                d["status"] = a.status
+                d["status"] = a.status.value
             agents.append(d)
         return {
             "map": self.map_ref or self.roadmap.name,
@@ -205,7 +211,7 @@ def _plan_one(
             visits += [Visit(v.node, v.arrive, v.depart) for v in lv[1:]]
             durations += ld
         goal_visits.append(len(visits) - 1)
-    return RoadAgentPlan(RoadMission("", "", []), visits, durations, goal_visits, "solved")
+    return RoadAgentPlan(RoadMission("", "", []), visits, durations, goal_visits, Status.SOLVED)
 
 
 def plan_roadmap_fleet(
@@ -339,7 +345,7 @@ def _plan_in_order(
             if soft:
                 return [], k
             res.add(p.start, 0, INF_TICKS, k)  # a failed AGV stays parked at its start
-            plans[k] = RoadAgentPlan(m, [Visit(p.start, 0)], [], [], "failed")
+            plans[k] = RoadAgentPlan(m, [Visit(p.start, 0)], [], [], Status.FAILED)
             first_failed = k if first_failed is None else first_failed
             continue
         plan.mission = m
@@ -365,7 +371,7 @@ def _fcfs_improved(
                         [p.release for p in prepared], park=park)
     if got is None:
         return None
-    plans = [RoadAgentPlan(m, v, d, g, "solved") for m, (v, d, g) in zip(missions, got, strict=True)]
+    plans = [RoadAgentPlan(m, v, d, g, Status.SOLVED) for m, (v, d, g) in zip(missions, got, strict=True)]
     for _ in range(rounds):
         better = False
         for k, p in enumerate(prepared):

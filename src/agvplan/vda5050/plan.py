@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from agvplan.errors import InputError
+from agvplan.result import Status
 from agvplan.roadmap.execute import node_predecessors
 from agvplan.roadmap.fleet import RoadFleetResult
 from agvplan.roadmap.graph import RoadEdge, Roadmap, grid_node_id, roadmap_from_grid
@@ -146,7 +147,7 @@ def runs_from_schedule(doc: dict[str, Any]) -> list[AgvRun]:
     runs = []
     for a in doc["agents"]:
         try:
-            if a.get("status", "solved") != "solved" or not a["path"]:
+            if a.get("status", Status.SOLVED) != Status.SOLVED or not a["path"]:
                 start = a["start"] if road else grid_node_id(*a["start"])
                 runs.append(AgvRun(str(a["id"]), [str(start)], [0], [None], solved=False))
                 continue
