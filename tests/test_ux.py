@@ -19,7 +19,7 @@ from numba import njit
 from agvplan.errors import InputError
 from agvplan.grid import GridMap
 from agvplan.planners.base import Planner, PlannerParams, registry
-from agvplan.result import Status
+from agvplan.result import SearchRecord, Status
 from cli_run import run_cli
 from oracles import dijkstra
 
@@ -125,17 +125,15 @@ class _CompilingPlanner(Planner):
     name = "first-call-compiles"
     Params = _CompilingParams
 
-    def _solve(self, grid, start, goal, rng, result):
+    def _search(self, grid, start, goal, rng, time_limit):
         import time
 
         from agvplan.api import plan
 
         t0 = time.perf_counter()
         _first_call_compiles(1000)
-        result.runtime_s = time.perf_counter() - t0
-        result.path = plan(grid, start, goal, "astar").path
-        result.status = Status.SOLVED
-        return result
+        runtime = time.perf_counter() - t0
+        return SearchRecord(Status.SOLVED, plan(grid, start, goal, "astar").path, runtime)
 
 
 def test_demo_table_excludes_the_first_compilation(tmp_path, monkeypatch):

@@ -170,8 +170,7 @@ class Planner:
         if start == goal:  # nothing to plan: every planner returns the one-cell path
             record = SearchRecord(Status.SOLVED, [start])
         else:
-            record = planner._run(grid, start, goal, np.random.default_rng(seed), time_limit,
-                                  result)
+            record = planner._search(grid, start, goal, np.random.default_rng(seed), time_limit)
         _apply(result, record)
         if exact and yardstick and result.solved:
             result.optimal_length = result.length
@@ -187,18 +186,6 @@ class Planner:
         clone.params = self.params.model_copy(update={"time_limit": float(time_limit)})
         return clone
 
-    def _run(self, grid: GridMap, start: tuple[int, int], goal: tuple[int, int],
-             rng: np.random.Generator, time_limit: float | None,
-             result: PlanResult) -> SearchRecord:
-        """:meth:`_search`, or the older ``_solve`` hook that fills in a result."""
-        if type(self)._search is not Planner._search:
-            return self._search(grid, start, goal, rng, time_limit)
-        solved = self._solve(grid, start, goal, rng, result)
-        return SearchRecord(
-            solved.status, list(solved.path), solved.runtime_s, solved.iterations,
-            solved.best_iteration, solved.stable_iteration, solved.ant_steps,
-            solved.history, dict(solved.extra))
-
     def _search(
         self,
         grid: GridMap,
@@ -208,17 +195,6 @@ class Planner:
         time_limit: float | None,
     ) -> SearchRecord:  # pragma: no cover - abstract
         """The planner's search from ``start`` to ``goal`` (``start != goal``, both free)."""
-        raise NotImplementedError
-
-    def _solve(
-        self,
-        grid: GridMap,
-        start: tuple[int, int],
-        goal: tuple[int, int],
-        rng: np.random.Generator,
-        result: PlanResult,
-    ) -> PlanResult:  # pragma: no cover - superseded by _search
-        """Older hook: fill in ``result`` (kept until every planner implements ``_search``)."""
         raise NotImplementedError
 
 

@@ -18,7 +18,7 @@ from agvplan import metrics
 from agvplan.grid import DIR_COSTS, DIRECTIONS, GridMap
 from agvplan.planners.aco import engine
 from agvplan.planners.base import Planner, PlannerParams
-from agvplan.result import PlanResult, Status
+from agvplan.result import SearchRecord, Status
 
 __all__ = [
     "Colony", "ColonyParams", "heuristic_table", "log_heuristic_table", "no_arrival_reason",
@@ -230,7 +230,8 @@ class Colony(Planner):
         return {}
 
     # -------------------------------------------------------------- the shared run
-    def _solve(self, grid, start, goal, rng, result: PlanResult) -> PlanResult:
+    def _search(self, grid: GridMap, start: tuple[int, int], goal: tuple[int, int],
+                rng: np.random.Generator, time_limit: float | None) -> SearchRecord:
         p = self.params
         _warm_up()
         t0 = time.perf_counter()
@@ -254,36 +255,40 @@ class Colony(Planner):
             time_limit=p.time_limit, t0=t0, progress=_PROGRESS.get(),
         )
         path, best_len, hist = run.best_path, run.best_len, run.hist
-        result.runtime_s = time.perf_counter() - t0
-        result.ant_steps = run.ant_steps
-        result.iterations = int(hist.shape[1])
-
-        def lst(row: np.ndarray) -> list[float | None]:
-            return [None if math.isnan(v) else float(v) for v in row]
-
-        result.history = {
-            "iteration_best": lst(hist[0]),
-            "best_so_far": lst(hist[1]),
-            "mean": lst(hist[2]),
-            "arrival_rate": [float(v) for v in hist[3]],
-        }
-        result.best_iteration = metrics.convergence_iteration(result.history["best_so_far"])
-        result.stable_iteration = metrics.stable_iteration(
-            result.history["iteration_best"], result.history["best_so_far"]
+        history = _history(hist)
+        record = SearchRecord(
+            Status.SOLVED, runtime_s=time.perf_counter() - t0, iterations=int(hist.shape[1]),
+            best_iteration=metrics.convergence_iteration(history["best_so_far"]),
+            stable_iteration=metrics.stable_iteration(history["iteration_best"],
+                                                      history["best_so_far"]),
+            ant_steps=run.ant_steps, history=history,
         )
         if not math.isfinite(best_len) or len(path) == 0:
-            result.status = Status.TIMEOUT
-            result.extra["timeout_reason"] = no_arrival_reason(
-                run, opts, grid, p.time_limit, result.runtime_s
+            record.status = Status.TIMEOUT
+            record.extra["timeout_reason"] = no_arrival_reason(
+                run, opts, grid, p.time_limit, record.runtime_s
             )
-            return result
-        result.status = Status.SOLVED
+            return record
         if p.smooth_path:
-            result.extra["unsmoothed_length"] = float(best_len)
-            result.extra["unsmoothed_turns"] = metrics.turns([grid.cell(int(c)) for c in path])
+            record.extra["unsmoothed_length"] = float(best_len)
+            record.extra["unsmoothed_turns"] = metrics.turns([grid.cell(int(c)) for c in path])
             path = path.copy()
             pos = np.full(grid.n_cells, -1, np.int64)
             n = engine.smooth(path, len(path), nbr, grid.width, DIR_COSTS, grid.connectivity == 8, pos)
             path = path[:n]
-        result.path = [grid.cell(int(c)) for c in path]
-        return result
+        record.path = [grid.cell(int(c)) for c in path]
+        return record
+
+
+def _history(hist: np.ndarray) -> dict[str, list[float | None]]:
+    """The per-iteration curves of a run (rows of ``hist``; NaN: no ant arrived)."""
+
+    def lst(row: np.ndarray) -> list[float | None]:
+        return [None if math.isnan(v) else float(v) for v in row]
+
+    return {
+        "iteration_best": lst(hist[0]),
+        "best_so_far": lst(hist[1]),
+        "mean": lst(hist[2]),
+        "arrival_rate": [float(v) for v in hist[3]],
+    }
