@@ -11,9 +11,8 @@ from pathlib import Path
 SRC = Path(__file__).resolve().parents[1] / "src"
 #: Functions allowed beyond 120 lines: the compiled colony kernel's entry point (issue 10), and
 #: the terminal demo of the CLI (its owner splits it; listed so that no new one slips in).
-LONG_OK = {("agvplan.planners.aco.engine", "run_colony"),  # compiled kernel entry points
-           ("agvplan.fleet.lacam", "lacam_kernel"),
-           ("agvplan.cli.terminal_demo", "run_terminal_demo")}
+LONG_OK = {("agvplan.planners.aco.engine", "colony_chunk"),  # compiled kernel entry points
+           ("agvplan.fleet.lacam", "lacam_kernel")}
 #: Private names still imported across modules, in files outside this change (viz/): to be
 #: renamed by their owner (COLORS, STYLES); listed so that no new one slips in.
 PRIVATE_OK: set[str] = set()
@@ -103,6 +102,6 @@ def test_no_function_over_120_lines():
 def test_core_never_imports_cli_or_viz():
     edges = _imports(_modules())
     bad = [(m, t) for m, ts in edges.items() for t in ts
-           if not m.startswith(("agvplan.cli", "agvplan.viz"))
+           if not m.startswith(("agvplan.cli", "agvplan.viz", "agvplan.__main__"))
            and t.startswith(("agvplan.cli", "agvplan.viz"))]
     assert not bad, bad

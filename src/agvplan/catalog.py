@@ -25,7 +25,7 @@ def option_records() -> dict[str, type[BaseModel]]:
     Each is taken by the API, by the YAML section of that name and by ``--set SECTION.NAME=VALUE``.
 
     >>> sorted(option_records())[:2]
-    ['execution', 'pso']
+    ['execution', 'fleet']
     """
     return {
         "window": WindowConfig,

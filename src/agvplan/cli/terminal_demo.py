@@ -16,9 +16,9 @@ from typing import Any
 import numpy as np
 
 from agvplan.fleet import plan_fleet
-from agvplan.fleet.execute import execute_schedule
+from agvplan.fleet.execute import Execution, execute_schedule
 from agvplan.fleet.instance import dump_fleet_yaml
-from agvplan.fleet.schedule import atomic_write_text
+from agvplan.fleet.schedule import FleetResult, atomic_write_text
 from agvplan.fleet.terminal import TerminalLayout, make_tasks, make_terminal, terminal_instance
 from agvplan.io.movingai import write_movingai_map
 
@@ -70,6 +70,91 @@ def manned_vehicles(layout: TerminalLayout, start_times: tuple[int, int] = (8, 3
     return [[None] * start_times[0] + east, [None] * start_times[1] + tour]
 
 
+def _write_execution(path: Path, result: FleetResult, ex: Execution) -> None:
+    """Write ``execution.json``: the execution metrics, the AGVs' executed paths, the manned
+    vehicles and the scroll-window events."""
+    doc = {
+        "metrics": ex.metrics,
+        "agvs": [
+            {"id": a.spec.id, "path": [list(c) for c in p]}
+            for a, p in zip([a for a in result.agents if a.solved], ex.paths, strict=True)
+        ],
+        "manned_vehicles": [[list(c) if c else None for c in o] for o in ex.obstacles],
+        "events": ex.events,
+    }
+    atomic_write_text(path, json.dumps(doc) + "\n")
+
+
+def _summary_items(
+    layout: TerminalLayout, sizes: tuple[int, int, int, int], planner: str, delay_prob: float,
+    local: str, m: dict[str, Any], e: dict[str, Any],
+) -> list[tuple[str, list[str]]]:
+    """The summary as ``(head, phrases)`` pairs: terminal, plan, conflicts, execution and the
+    scroll-window decisions; ``sizes`` = (cranes, blocks, AGVs, tasks)."""
+    cranes, blocks, agvs, tasks = sizes
+    g = layout.grid
+    items = [
+        (f"terminal {g.width}x{g.height}",
+         [f"{cranes} quay cranes", f"{blocks} yard blocks", f"{agvs} AGVs",
+          f"{tasks} container moves"]),
+        (f"ITW plan ({planner})",
+         [f"{m['n_solved']}/{m['n_agents']} AGVs scheduled", f"makespan {m['makespan']}",
+          f"sum of costs {m['sum_of_costs']} (lower bound {m['sum_of_costs_lower_bound']})",
+          f"total wait {m['total_wait']}", f"planning {m['planning_time_s']:.2f} s"]),
+        ("conflicts resolved", conflict_phrases(m["conflicts_resolved"])),
+        (f"execution (delay p={delay_prob}, 2 manned vehicles, {local} mode)",
+         [f"{e['completed']}/{e['n_agents']} arrived", f"collisions {e['collisions']}",
+          f"makespan {e['makespan']} (planned {e['planned_makespan']})",
+          f"delays cost {e['delay_cost']} steps"]),
+    ]
+    if "events" in e:
+        items.append(("scroll-window decisions",
+                      [f"{k.replace('_', ' ')} {v}" for k, v in e["events"].items()]))
+    return items
+
+
+def _report_lines(summary: list[str], m: dict[str, Any], e: dict[str, Any], files: list[str],
+                  local: str, wall_s: float) -> list[str]:
+    """Lines of ``report.md``: what the demo does, the summary and the metric tables."""
+    return [
+        "# agvplan terminal demo",
+        "",
+        "A generated automated container terminal (quay wall, QC interchange lanes, buffer lanes,",
+        "driving lanes, yard blocks perpendicular to the quay with handover bays at their sea-side",
+        "ends). Each AGV serves its container moves (discharge: quay crane to block; loading:",
+        "block to quay crane) with service times at the handover points, then returns to its",
+        "depot. ITW (prioritized planning with time windows: each AGV's route, then the earliest",
+        "schedule on it that keeps clear of the AGVs planned before it, waiting or re-routing",
+        "where they conflict) plans the fleet; the schedule is then executed with random delays",
+        "and two manned vehicles crossing the apron, which the AGVs see as moving obstacles.",
+        f"Execution mode: `{local}`"
+        + (" (each AGV's scroll window senses the other AGVs and the vehicles, predicts their"
+           " motion and waits, re-plans locally with PSO, bypasses or steps aside)."
+           if local == "window" else " (every AGV keeps the schedule's order of cell visits)."),
+        "",
+        "## Summary",
+        "",
+        *[f"- {line}" for line in summary[:-1]],
+        "",
+        "## Plan metrics",
+        "",
+        "| metric | value |",
+        "|---|---|",
+        *[f"| {k} | {v} |" for k, v in m.items()],
+        "",
+        "## Execution metrics",
+        "",
+        "| metric | value |",
+        "|---|---|",
+        *[f"| {k} | {v} |" for k, v in e.items()],
+        "",
+        "Files: " + ", ".join(f"`{f}`" for f in files),
+        "",
+        f"Wall time: {wall_s:.1f} s.",
+        "",
+    ]
+
+
 def run_terminal_demo(
     out_dir: str | Path = "agvplan-demo",
     *,
@@ -115,21 +200,7 @@ def run_terminal_demo(
     manned = manned_vehicles(layout)
     ex = execute_schedule(result, delay_prob=delay_prob, seed=seed, obstacles=manned,
                           local=local)
-    atomic_write_text(
-        out / "execution.json",
-        json.dumps(
-            {
-                "metrics": ex.metrics,
-                "agvs": [
-                    {"id": a.spec.id, "path": [list(c) for c in p]}
-                    for a, p in zip([a for a in result.agents if a.solved], ex.paths, strict=True)
-                ],
-                "manned_vehicles": [[list(c) if c else None for c in o] for o in ex.obstacles],
-                "events": ex.events,
-            }
-        )
-        + "\n",
-    )
+    _write_execution(out / "execution.json", result, ex)
     files.append("execution.json")
     # figures (this module is part of the CLI layer, which may draw)
     from agvplan.viz.fleet import animate_fleet, plot_terminal
@@ -146,63 +217,11 @@ def run_terminal_demo(
         files.append("fleet.gif")
     m = result.metrics()
     e = ex.metrics
-    g = layout.grid
-    items = [
-        (f"terminal {g.width}x{g.height}",
-         [f"{cranes} quay cranes", f"{blocks} yard blocks", f"{agvs} AGVs",
-          f"{tasks} container moves"]),
-        (f"ITW plan ({planner})",
-         [f"{m['n_solved']}/{m['n_agents']} AGVs scheduled", f"makespan {m['makespan']}",
-          f"sum of costs {m['sum_of_costs']} (lower bound {m['sum_of_costs_lower_bound']})",
-          f"total wait {m['total_wait']}", f"planning {m['planning_time_s']:.2f} s"]),
-        ("conflicts resolved", conflict_phrases(m["conflicts_resolved"])),
-        (f"execution (delay p={delay_prob}, 2 manned vehicles, {local} mode)",
-         [f"{e['completed']}/{e['n_agents']} arrived", f"collisions {e['collisions']}",
-          f"makespan {e['makespan']} (planned {e['planned_makespan']})",
-          f"delays cost {e['delay_cost']} steps"]),
-    ]
-    if "events" in e:
-        items.append(("scroll-window decisions",
-                      [f"{k.replace('_', ' ')} {v}" for k, v in e["events"].items()]))
+    items = _summary_items(layout, (cranes, blocks, agvs, tasks), planner, delay_prob, local,
+                           m, e)
     items.append((f"files in {out}/", files + ["report.md"]))
     summary = [f"{head}: {', '.join(parts)}" for head, parts in items]
-    report = [
-        "# agvplan terminal demo",
-        "",
-        "A generated automated container terminal (quay wall, QC interchange lanes, buffer lanes,",
-        "driving lanes, yard blocks perpendicular to the quay with handover bays at their sea-side",
-        "ends). Each AGV serves its container moves (discharge: quay crane to block; loading:",
-        "block to quay crane) with service times at the handover points, then returns to its",
-        "depot. ITW (prioritized planning with time windows: each AGV's route, then the earliest",
-        "schedule on it that keeps clear of the AGVs planned before it, waiting or re-routing",
-        "where they conflict) plans the fleet; the schedule is then executed with random delays",
-        "and two manned vehicles crossing the apron, which the AGVs see as moving obstacles.",
-        f"Execution mode: `{local}`"
-        + (" (each AGV's scroll window senses the other AGVs and the vehicles, predicts their"
-           " motion and waits, re-plans locally with PSO, bypasses or steps aside)."
-           if local == "window" else " (every AGV keeps the schedule's order of cell visits)."),
-        "",
-        "## Summary",
-        "",
-        *[f"- {line}" for line in summary[:-1]],
-        "",
-        "## Plan metrics",
-        "",
-        "| metric | value |",
-        "|---|---|",
-        *[f"| {k} | {v} |" for k, v in m.items()],
-        "",
-        "## Execution metrics",
-        "",
-        "| metric | value |",
-        "|---|---|",
-        *[f"| {k} | {v} |" for k, v in e.items()],
-        "",
-        "Files: " + ", ".join(f"`{f}`" for f in files),
-        "",
-        f"Wall time: {time.perf_counter() - t0:.1f} s.",
-        "",
-    ]
+    report = _report_lines(summary, m, e, files, local, time.perf_counter() - t0)
     atomic_write_text(out / "report.md", "\n".join(report))
     files.append("report.md")
     return {
