@@ -9,13 +9,11 @@ import ast
 from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src"
-#: Functions allowed beyond 120 lines: the compiled colony kernel's entry point (issue 10), and
-#: the terminal demo of the CLI (its owner splits it; listed so that no new one slips in).
+#: Functions allowed beyond 120 lines: the compiled kernels' entry points (the colony's chunk and
+#: LaCAM*'s search), whose state lives in local arrays the compiler keeps in registers.
 LONG_OK = {("agvplan.planners.aco.engine", "colony_chunk"),  # compiled kernel entry points
-           ("agvplan.fleet.lacam", "lacam_kernel"),
-           ("agvplan.cli.terminal_demo", "run_terminal_demo")}
-#: Private names still imported across modules, in files outside this change (viz/): to be
-#: renamed by their owner (COLORS, STYLES); listed so that no new one slips in.
+           ("agvplan.fleet.lacam", "lacam_kernel")}
+#: Private names allowed across modules (none; listed so that no new one slips in).
 PRIVATE_OK: set[str] = set()
 
 
