@@ -10,7 +10,7 @@ from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 #: Functions allowed beyond 120 lines: the compiled kernels' entry points (the colony's chunk and
-#: LaCAM*'s search), whose state lives in local arrays the compiler keeps in registers.
+#: LaCAM*'s search), each one numba function.
 LONG_OK = {("agvplan.planners.aco.engine", "colony_chunk"),  # compiled kernel entry points
            ("agvplan.fleet.lacam", "lacam_kernel")}
 #: Private names allowed across modules (none; listed so that no new one slips in).
