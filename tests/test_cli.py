@@ -10,6 +10,7 @@ import heapq
 import json
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -574,3 +575,35 @@ def test_help_of_every_command(capsys):
             assert "--help" in out
     proc = run_sub(["--help"])
     assert proc.returncode == 0 and "plan" in proc.stdout and proc.stderr == ""
+
+
+def test_scen_jsonl_is_an_export_of_its_store(tmp_scen, tmp_path, capsys):
+    """The JSONL's lines are rebuilt from the store beside it; invalid rows are stored with
+    status invalid and the plain message; a duplicated scen row stays a line of its own."""
+    import sqlite3
+
+    from agvplan.experiments.scen import export_lines, store_dir
+
+    twice = tmp_path / "twice.scen"
+    text = tmp_scen.read_text()
+    twice.write_text(text + text.splitlines()[1] + "\n")  # row 4 repeats row 0
+    out = tmp_path / "o.jsonl"
+    code, _, err = run(["scen", twice, "--out", out, "--algo", "astar"], capsys)
+    assert code == 0, err
+    lines = out.read_text().splitlines(keepends=True)
+    assert [json.loads(x)["row"] for x in lines] == [0, 1, 2, 3, 4]
+    assert export_lines(out) == lines
+    db = sqlite3.connect(store_dir(out) / "results.sqlite")
+    stored = dict(db.execute("SELECT scen_row, status FROM runs"))
+    errors = dict(db.execute("SELECT scen_row, error FROM runs WHERE status = 'invalid'"))
+    db.close()
+    assert stored == {0: "solved", 1: "invalid", 2: "solved", 3: "invalid", 4: "solved"}
+    assert errors[1] == json.loads(lines[1])["error"] and "obstacle" in errors[1]
+    # without --resume the store is reset with the JSONL
+    assert run(["scen", twice, "--out", out, "--algo", "astar", "--rows", "0:1"], capsys)[0] == 0
+    assert len(export_lines(out)) == 1 == len(out.read_text().splitlines())
+    # a JSONL with no store beside it cannot be resumed (its lines would be lost)
+    shutil.rmtree(store_dir(out))
+    code, _, err = run(["scen", twice, "--out", out, "--algo", "astar", "--resume"], capsys)
+    assert_one_line_error(code, err, "cannot --resume")
+    assert len(out.read_text().splitlines()) == 1

@@ -88,6 +88,9 @@ def execute_batch(grid: GridMap, jobs: Sequence[Job], history: bool = True) -> l
                 d, metrics = _fleet_run(grid, a, algorithm, params, seed)
             elif kind == "dynamic":
                 d, metrics, extra = _dynamic_run(grid, a, b, seed, history)
+            elif kind == "scen":
+                d = _scen_run(grid, a, b, algorithm, params, seed)
+                error, extra = d.get("error"), {"record": d}
             else:
                 d = make_planner(algorithm, **params).plan(grid, a, b, seed=seed).to_dict()
         except Exception as exc:  # noqa: BLE001 - recorded, the sweep goes on
@@ -173,6 +176,25 @@ def _dynamic_run(
         trajectory=res.to_dict() if keep else None,
     )
     return d, m, extra
+
+
+def _scen_run(grid: GridMap, start: Any, goal: Any, algorithm: str, params: dict[str, Any],
+              seed: int) -> dict[str, Any]:
+    """The plan JSON of one ``agvplan scen`` row; a start or goal off the map or blocked gives
+    a plan-shaped record with status ``invalid`` and the plain message in ``error``."""
+    from agvplan.result import PlanResult, Status
+
+    planner = make_planner(algorithm, **params)
+    try:
+        return planner.plan(grid, start, goal, seed=seed).to_dict()
+    except InputError as exc:
+        rec = PlanResult(
+            status=Status.INVALID, algorithm=planner.name, params=planner.params.model_dump(),
+            seed=seed, map=grid.name, connectivity=grid.connectivity,
+            corner_cutting=grid.corner_cutting, start=tuple(start), goal=tuple(goal),
+        ).to_dict()
+        rec["error"] = str(exc)
+        return rec
 
 
 def _restore_heap_allocation(threshold: int = 16 << 20) -> bool:
@@ -262,7 +284,16 @@ def _static_row(exp: Experiment, run: RunSpec) -> dict[str, Any]:
         "params": run.params,
         "seed": run.seed,
         "code_version": run.code_version,
+        "scen_row": run.row,
     }
+
+
+def _complete(row: dict[str, Any]) -> dict[str, Any]:
+    """A scen run's JSONL record: the plan JSON plus ``row``, ``scen_optimal``, ``code_version``."""
+    if row.get("kind") == "scen" and row.get("record") is not None:
+        row["record"] = {**row["record"], "row": row["scen_row"],
+                         "scen_optimal": row["scen_optimal"], "code_version": row["code_version"]}
+    return row
 
 
 def _batches(
@@ -285,6 +316,8 @@ def _job(r: RunSpec) -> Job:
         return ("fleet", r.key, r.agents, None, r.algorithm, r.params, r.seed)
     if r.kind == "dynamic":
         return ("dynamic", r.key, r.scenario, r.source, r.algorithm, r.params, r.seed)
+    if r.kind == "scen":
+        return ("scen", r.key, r.start, r.goal, r.algorithm, r.params, r.seed)
     return ("plan", r.key, r.start, r.goal, r.algorithm, r.params, r.seed)
 
 
@@ -354,6 +387,7 @@ def run_experiment(
     batch_size: int | None = None,
     progress: bool = True,
     on_batch: Callable[[int], None] | None = None,
+    on_rows: Callable[[list[dict[str, Any]]], None] | None = None,
 ) -> RunSummary:
     """Run the runs of ``exp`` whose keys are not yet in ``out_dir``'s store.
 
@@ -373,6 +407,8 @@ def run_experiment(
         Show the progress bar.
     on_batch : callable, optional
         Called with the number of rows stored after every committed batch.
+    on_rows : callable, optional
+        Called with the stored rows (store columns) after every committed batch.
 
     Notes
     -----
@@ -410,8 +446,10 @@ def run_experiment(
         bar = _Progress(len(todo), progress)
 
         def commit(rows: list[dict[str, Any]]) -> None:
-            merged = [{**static[r["key"]], **r} for r in rows]
+            merged = [_complete({**static[r["key"]], **r}) for r in rows]
             store.insert(merged)
+            if on_rows is not None:
+                on_rows(merged)
             summary.done += len(rows)
             summary.errors += sum(1 for r in rows if r.get("error"))
             bar.advance(len(rows))

@@ -286,6 +286,8 @@ class RunSpec:
     family: str | None = None
     #: :func:`code_version` of the code that produces the run's result (part of its key)
     code_version: str = ""
+    #: ``kind == "scen"`` (``agvplan scen``): the 0-based scen row
+    row: int | None = None
 
 
 @dataclass

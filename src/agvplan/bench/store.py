@@ -98,6 +98,9 @@ COLUMNS: tuple[tuple[str, str], ...] = (
     ("trajectory", "TEXT"),
     # the code version that produced the row (part of its key; NULL in older stores)
     ("code_version", "TEXT"),
+    # kind: scen (``agvplan scen``): the scen row and the whole JSONL record; NULL otherwise
+    ("scen_row", "INTEGER"),
+    ("record", "TEXT"),
 )
 _NAMES = tuple(c for c, _ in COLUMNS)
 
@@ -199,6 +202,11 @@ class Store:
         """Selected columns of every run, ordered by key."""
         cols = ", ".join(columns)
         yield from self.conn.execute(f"SELECT {cols} FROM runs ORDER BY key")
+
+    def records(self) -> list[dict[str, Any]]:
+        """The ``record`` of every run that has one (``kind: scen``), in the order stored."""
+        cur = self.conn.execute("SELECT record FROM runs WHERE record IS NOT NULL ORDER BY rowid")
+        return [json.loads(r) for (r,) in cur]
 
     # ------------------------------------------------------------------ manifest
     def add_manifest(self, data: dict[str, Any]) -> None:

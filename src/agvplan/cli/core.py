@@ -10,7 +10,6 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import os
 import re
 import typing
 from collections.abc import Iterator
@@ -410,74 +409,6 @@ def _scen_grid(
     return cache[map_name]
 
 
-def _invalid_record(planner: Any, grid: GridMap, row: Any, seed: int, error: str) -> dict:
-    result = PlanResult(
-        status=Status.INVALID,
-        algorithm=planner.name,
-        params=planner.params.model_dump(),
-        seed=seed,
-        map=grid.name,
-        connectivity=grid.connectivity,
-        corner_cutting=grid.corner_cutting,
-        start=row.start,
-        goal=row.goal,
-    )
-    rec = result.to_dict()
-    rec["error"] = error
-    return rec
-
-
-def _write_line(fd: int, line: str) -> None:
-    """Append one whole line with (normally) one ``write`` call, then fsync it to disk."""
-    data = memoryview(line.encode("utf-8"))
-    while data:
-        data = data[os.write(fd, data):]
-    os.fsync(fd)
-
-
-def _done_rows(out: Path, planner: Any, seed: int, moves: dict[str, Any],
-               version: str) -> set[int]:
-    """Rows already in ``out`` (for ``--resume``); drops a torn last line, checks the settings
-    and the code version (a row of another version never answers this run)."""
-    if not out.exists():
-        return set()
-    good: list[str] = []
-    done: set[int] = set()
-    want = json.loads(json.dumps(planner.params.model_dump()))
-    with out.open(encoding="utf-8") as fh:
-        for n, line in enumerate(fh, start=1):
-            if not line.strip():
-                continue
-            try:
-                rec = json.loads(line)
-                row = int(rec["row"])
-            except (ValueError, KeyError, TypeError):
-                if not line.endswith("\n"):
-                    break  # the torn last line of an interrupted run: drop it
-                raise InputError(f"{out}:{n}: not a scen result line; cannot --resume") from None
-            same = (
-                rec.get("algorithm") == planner.name
-                and rec.get("params") == want
-                and rec.get("seed") == seed
-                and rec.get("connectivity") == moves["connectivity"]
-                and rec.get("corner_cutting") == moves["corner_cutting"]
-            )
-            if same and rec.get("code_version") != version:
-                raise InputError(
-                    f"{out}:{n}: written by another code version ({rec.get('code_version')!r}, "
-                    f"now {version!r}); use another --out or drop --resume")
-            if not same:
-                raise InputError(
-                    f"{out}:{n}: written with other settings (algorithm {rec.get('algorithm')!r}, "
-                    f"seed {rec.get('seed')!r}, params or move model); use another --out or "
-                    "drop --resume"
-                )
-            good.append(line if line.endswith("\n") else line + "\n")
-            done.add(row)
-    write_text_atomic(out, "".join(good))
-    return done
-
-
 def scen_command(
     scen_file: Annotated[
         Path, typer.Argument(metavar="SCEN_FILE", help="A MovingAI .scen file (version 1).")
@@ -550,36 +481,36 @@ def scen_command(
             )
         grids.append(grid)
     from agvplan.bench.spec import code_version
+    from agvplan.experiments import scen as bench_scen
 
     version = code_version(planner.name)
-    done = _done_rows(out, planner, seed, moves, version) if resume else set()
+    params = json.loads(json.dumps(planner.params.model_dump()))
+    lines = bench_scen.export_lines(out) if resume else []
+    if resume and not lines and out.exists() and out.stat().st_size:
+        raise InputError(f"{out}: no results store beside it ({bench_scen.store_dir(out)}); "
+                         "cannot --resume")
+    settings = {"algorithm": planner.name, "params": params, "seed": seed, **moves}
+    done = bench_scen.check_records(out, lines, settings, version)
+    todo = [(r, g) for r, g in zip(selected, grids, strict=True) if r.row not in done]
+    exp = bench_scen.scen_experiment(scen_file.name, [r for r, _ in todo], [g for _, g in todo],
+                                     planner.name, params, seed, version)
     counts = {s.value: 0 for s in Status}
     gaps: list[float] = []
-    skipped = 0
-    err = Console(stderr=True)
-    mode = "ab" if resume else "wb"
-    with out.open(mode, buffering=0) as fh, Progress(
+    skipped = len(selected) - len(todo)
+    with Progress(
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-        console=err,
+        console=Console(stderr=True),
     ) as progress:
         task = progress.add_task(f"{algo} on {scen_file.name}", total=len(selected))
-        for r, grid in zip(selected, grids, strict=True):
-            if r.row in done:
-                skipped += 1
-                progress.advance(task)
-                continue
-            try:
-                rec = planner.plan(grid, r.start, r.goal, seed=seed).to_dict()
-            except InputError as exc:
-                rec = _invalid_record(planner, grid, r, seed, str(exc))
-            rec["row"] = r.row
-            rec["scen_optimal"] = r.optimal_length
-            rec["code_version"] = version
-            _write_line(fh.fileno(), json.dumps(rec) + "\n")
+        progress.advance(task, skipped)
+
+        def count(rec: dict[str, Any]) -> None:
             counts[rec["status"]] += 1
             if rec["gap"] is not None:
                 gaps.append(rec["gap"])
             progress.advance(task)
+
+        bench_scen.run_scen(exp, out, lines, count)
     ran = sum(counts.values())
     mean_gap = f"{pct(sum(gaps) / len(gaps))} %" if gaps else "-"
     typer.echo(
