@@ -9,6 +9,8 @@ Moving-obstacle runs (``kind: dynamic``) fill the columns ``family`` .. ``decisi
 (reached, steps, collisions, waits, local re-plans, block-and-bypass, global re-plans,
 step-asides, extra length, decision time per step) and keep their ``trajectory.json`` document
 in ``trajectory`` (unless the spec says ``history: false``); other kinds leave them NULL.
+``agvplan scen`` rows (``kind: scen``) fill ``scen_row`` and ``record``, the row's whole JSONL
+record, from which :mod:`agvplan.experiments.scen` exports the JSONL.
 
 Load everything into pandas with one line::
 

@@ -455,6 +455,7 @@ def scen_command(
 
     Rows whose start or goal is off the map or blocked are written with status "invalid". Every
     row uses the same --seed. An interrupted run keeps every finished row (see --resume).
+    The rows are also kept in FILE.jsonl.store/, the results store the JSONL is exported from.
     A progress bar is shown on stderr and a summary (rows, solved, mean gap) at the end.
 
     Example: agvplan scen arena.map.scen --algo astar --rows 0:100 --out arena.jsonl
