@@ -5,8 +5,10 @@ shortest route first, when it succeeds at once (it stops at its first failure an
 most a quarter of the time limit), otherwise LaCAM* (complete: with no plan it ends with
 ``no_solution``); then it refines that plan by LNS (:mod:`agvplan.fleet.lns`) until the time
 limit. On AGVs with several goals, release or service times, or with a safety margin, ``auto``
-plans by prioritized SIPP and then tries random priority orders until the limit (not complete:
-PIBT and LaCAM* serve one goal per AGV here). ``lacam`` is LaCAM* alone (anytime: it improves
+plans by prioritized SIPP; when that leaves AGVs unscheduled (and the margin is 0) by PIBT goal
+after goal (:mod:`agvplan.fleet.goalwise`: held at the start until the release time and at each
+goal for its service); then it tries random priority orders until the limit (not complete:
+LaCAM* serves one goal per AGV here). ``lacam`` is LaCAM* alone (anytime: it improves
 its own plan until the limit; once its search space is exhausted it returns the exact
 sum-of-costs optimum); ``pibt`` is PIBT alone.
 
@@ -25,6 +27,7 @@ import numpy as np
 
 from agvplan.errors import InputError
 from agvplan.fleet.config import FleetConfig
+from agvplan.fleet.goalwise import goalwise_pibt
 from agvplan.fleet.instance import FleetInstance
 from agvplan.fleet.itw import PrioritizedPlanner
 from agvplan.fleet.lacam import LacamSearch
@@ -176,10 +179,30 @@ def _key(r: FleetResult) -> tuple[int, int]:
     return len(done), -sum(a.cost for a in done)
 
 
+def _goalwise(inst: FleetInstance, cfg: FleetConfig, base: FleetResult) -> FleetResult | None:
+    """The goal-after-goal PIBT rollout (:mod:`agvplan.fleet.goalwise`) as a fleet result with
+    ``base``'s lower bounds, or None when some AGV does not finish (or ``cfg.margin`` > 0)."""
+    if cfg.margin:
+        return None
+    g = inst.grid
+    limit = 8 * (g.width + g.height) + 4 * len(inst.agents) + max(
+        (a.release + sum(a.services) + 4 * (g.width + g.height) * len(a.goals)
+         for a in inst.agents), default=0)
+    paths, arrivals, ok = goalwise_pibt(inst, np.random.default_rng(cfg.seed), limit)
+    if not ok:
+        return None
+    scheds = [AgentSchedule(spec, path=p, arrivals=arr, status=Status.SOLVED, how="pibt")
+              for spec, p, arr in zip(inst.agents, paths, arrivals, strict=True)]
+    res = FleetResult(inst, "auto", scheds, list(base.lower_bounds))
+    res.conflicts_resolved = {k: 0 for k in base.conflicts_resolved}
+    return res
+
+
 def _prioritized_fallback(inst: FleetInstance, cfg: FleetConfig) -> FleetResult:
     """``auto`` on AGVs with several goals, release or service times: prioritized SIPP in
-    ``cfg.order``, then passes in random priority orders until the time limit (the plan that
-    schedules the most AGVs, then the cheapest, is kept)."""
+    ``cfg.order``; when it leaves AGVs unscheduled, the goal-after-goal PIBT rollout; then
+    passes in random priority orders until the time limit (the plan that schedules the most
+    AGVs, then the cheapest, is kept)."""
     t0 = time.perf_counter()
     deadline = t0 + cfg.time_limit
     update: dict = {"method": "sipp", "restarts": 0}
@@ -187,13 +210,18 @@ def _prioritized_fallback(inst: FleetInstance, cfg: FleetConfig) -> FleetResult:
         update["reserve_starts"] = False  # others may pass a start once its AGV can have left
     sipp = cfg.model_copy(update=update)
     res = PrioritizedPlanner(inst, sipp, deadline=deadline).solve()
+    used = "sipp"
+    if not res.solved:
+        roll = _goalwise(inst, cfg, res)
+        if roll is not None:
+            res, used = roll, "pibt"
     first = time.perf_counter() - t0 if res.solved else None
     log = [[round(first, 4), -_key(res)[1]]] if first is not None else []
     if cfg.refine and time.perf_counter() < deadline:
         more = sipp.model_copy(update={"restarts": 1_000_000, "seed": cfg.seed + 1})
         res2 = PrioritizedPlanner(inst, more, deadline=deadline).solve()
         if _key(res2) > _key(res):
-            res = res2
+            res, used = res2, "sipp" if first is None else used
             if res.solved:
                 t = time.perf_counter() - t0
                 first = t if first is None else first
@@ -201,7 +229,7 @@ def _prioritized_fallback(inst: FleetInstance, cfg: FleetConfig) -> FleetResult:
     res.method = "auto"
     res.planning_time_s = time.perf_counter() - t0
     res.extra.update({"first_solution_s": None if first is None else round(first, 6),
-                      "method_used": "sipp", "refinement": log})
+                      "method_used": used, "refinement": log})
     return res
 
 
