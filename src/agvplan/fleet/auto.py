@@ -237,8 +237,9 @@ def solve_complete(inst: FleetInstance, cfg: FleetConfig,
                    progress: Progress | None = None) -> FleetResult:
     """Plan with ``cfg.method`` in ``("auto", "pibt", "lacam")`` (see the module docstring).
 
-    ``auto`` on AGVs with several goals, release or service times (which PIBT and LaCAM* do
-    not model here) or with a margin plans by prioritized SIPP in ``cfg.order``."""
+    ``auto`` on AGVs with several goals, release or service times (which the one-shot PIBT
+    and LaCAM* do not model) or with a margin plans by prioritized SIPP in ``cfg.order`` and, when that
+    leaves AGVs unscheduled, by PIBT goal after goal (:mod:`agvplan.fleet.goalwise`)."""
     if cfg.method == "auto" and not _simple(inst, cfg):
         return _prioritized_fallback(inst, cfg)
     run = _Run(inst, cfg, progress)
