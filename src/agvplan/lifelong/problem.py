@@ -9,7 +9,6 @@ defaults follow the Start-Kit's ``Input_Output_Format.md``.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from agvplan.errors import InputError
+from agvplan.io.textfile import read_json_file
 
 __all__ = ["DelayConfig", "LorrProblem", "decode_path", "encode_path", "read_map", "read_problem"]
 
@@ -136,12 +136,7 @@ def _delay(cfg: Any, path: Path) -> DelayConfig:
 def read_problem(path: str | Path) -> LorrProblem:
     """Read a LoRR problem JSON and the files it names (relative to its folder)."""
     p = Path(path)
-    try:
-        data = json.loads(p.read_text())
-    except OSError as exc:
-        raise InputError(f"cannot read problem {p}: {exc.strerror or exc}") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"problem {p} is not valid JSON: {exc.msg} (line {exc.lineno})") from None
+    data = read_json_file(p, "problem")
     if not isinstance(data, dict):
         raise InputError(f"problem {p}: expected a JSON object")
     for key in ("mapFile", "agentFile", "taskFile", "teamSize"):

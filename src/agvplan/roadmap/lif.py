@@ -25,6 +25,7 @@ import jsonschema
 
 from agvplan.errors import InputError
 from agvplan.io.atomic import atomic_write_text
+from agvplan.io.textfile import read_json_file
 from agvplan.roadmap.graph import RoadEdge, Roadmap, RoadNode
 
 __all__ = ["lif_schema_path", "load_lif", "lif_to_roadmap", "roadmap_to_lif", "dump_lif", "DEFAULT_TYPE"]
@@ -112,13 +113,7 @@ def lif_to_roadmap(data: dict[str, Any], name: str = "lif") -> Roadmap:
 def load_lif(path: str | Path) -> Roadmap:
     """Read and validate a LIF file (see the module docstring) into a :class:`Roadmap`."""
     path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not valid JSON: {exc}") from None
-    data = _normalise(data)
+    data = _normalise(read_json_file(path, "LIF"))
     validate_lif(data, str(path))
     return lif_to_roadmap(data, name=path.stem)
 

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from agvplan.errors import InputError
 from agvplan.io.atomic import atomic_write_text
+from agvplan.io.textfile import read_json_file
 from agvplan.vda5050.config import Vda5050Options, check_serial
 from agvplan.vda5050.orders import Header, OrderFactory, offline_messages
 from agvplan.vda5050.plan import resolve_roadmap, runs_from_schedule
@@ -22,12 +23,7 @@ def export_schedule(schedule: str | Path, out: str | Path, options: Vda5050Optio
     """Write the orders of ``schedule`` below ``out``; returns the number of messages."""
     opts = options or Vda5050Options()
     path = Path(schedule)
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not valid JSON: {exc}") from None
+    doc = read_json_file(path, "schedule")
     if not isinstance(doc, dict) or "map" not in doc:
         raise InputError(f"{path}: not a schedule JSON (no 'map')")
     roadmap = resolve_roadmap(str(doc["map"]), path.parent, float(doc.get("cell_size", opts.cell_size)))
